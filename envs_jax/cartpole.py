@@ -1,0 +1,160 @@
+"""CartPole-v1 (gymnasium's equations) whose physics are set by μ_t, and its task-id variant.
+
+μ ∈ [-1, 1]^5 maps to gravity = 9.8 + 5μ0, masscart = 1 + 0.5μ1, masspole = 0.1 + 0.09μ2,
+length (half-pole) = 0.5 + 0.3μ3 and force_mag = 10μ4 (it can vanish or reverse the push).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+from gymnax.environments import environment, spaces
+
+from envs_jax import core
+
+TASK_DIM = 5
+TAU = 0.02
+X_THRESHOLD = 2.4
+THETA_THRESHOLD = 12 * 2 * math.pi / 360
+
+
+@struct.dataclass
+class CartPoleState(environment.EnvState):
+    x: jax.Array
+    x_dot: jax.Array
+    theta: jax.Array
+    theta_dot: jax.Array
+    task: jax.Array  # descriptor μ_t
+    time: int
+
+
+@struct.dataclass
+class CartPoleTaskState(CartPoleState):
+    dynamics: jax.Array  # (5,) normalised physics of the current task id
+
+
+@struct.dataclass
+class CartPoleParams(environment.EnvParams):
+    rho: float = 0.0
+    split: int = core.TRAIN
+    max_steps_in_episode: int = 100
+
+
+def physics(mu: jax.Array) -> dict[str, jax.Array]:
+    """gymnasium's CartPole attributes for a normalised task μ."""
+    return {
+        "gravity": 9.8 + 5.0 * mu[0],
+        "masscart": 1.0 + 0.5 * mu[1],
+        "masspole": 0.1 + 0.09 * mu[2],
+        "length": 0.5 + 0.3 * mu[3],
+        "force_mag": 10.0 * mu[4],
+    }
+
+
+def cartpole_step(state: CartPoleState, action: jax.Array, mu: jax.Array) -> CartPoleState:
+    """One Euler step of gymnasium's CartPole-v1 under the physics of μ."""
+    p = physics(mu)
+    total_mass = p["masspole"] + p["masscart"]
+    polemass_length = p["masspole"] * p["length"]
+    force = jnp.where(action == 1, p["force_mag"], -p["force_mag"])
+    cos_theta, sin_theta = jnp.cos(state.theta), jnp.sin(state.theta)
+    temp = (force + polemass_length * state.theta_dot**2 * sin_theta) / total_mass
+    theta_acc = (p["gravity"] * sin_theta - cos_theta * temp) / (
+        p["length"] * (4.0 / 3.0 - p["masspole"] * cos_theta**2 / total_mass)
+    )
+    x_acc = temp - polemass_length * theta_acc * cos_theta / total_mass
+    return state.replace(
+        x=state.x + TAU * state.x_dot,
+        x_dot=state.x_dot + TAU * x_acc,
+        theta=state.theta + TAU * state.theta_dot,
+        theta_dot=state.theta_dot + TAU * theta_acc,
+        time=state.time + 1,
+    )
+
+
+def _uniform_task(key: jax.Array) -> jax.Array:
+    return jax.random.uniform(key, (TASK_DIM,), minval=-1.0, maxval=1.0)
+
+
+class CartPole(core.TaskEnvironment):
+    """CartPole with the dynamics descriptor μ_t ∈ [-1, 1]^5 as task; T = 100, reward 1 per step."""
+
+    gymnax_id = "CartPole-importjax"
+    params_type = CartPoleParams
+    param_checks = {**core.RHO_CHECK, **core.STEPS_CHECK}
+
+    def __init__(self, **param_options):
+        super().__init__(**param_options)
+        self.val_pool = core.build_pool(_uniform_task, core.VAL)
+        self.test_pool = core.build_pool(_uniform_task, core.TEST)
+
+    def dynamics(self, state: CartPoleState) -> jax.Array:
+        """The normalised physics the next transition uses."""
+        return state.task
+
+    def sample_task(self, key, params):
+        return {"task": core.draw_from_split(key, params.split, _uniform_task, self.val_pool, self.test_pool)}
+
+    def _start(self, key: jax.Array) -> dict[str, jax.Array]:
+        x, x_dot, theta, theta_dot = jax.random.uniform(key, (4,), minval=-0.05, maxval=0.05)
+        return {"x": x, "x_dot": x_dot, "theta": theta, "theta_dot": theta_dot, "time": 0}
+
+    def initial_state(self, key, params, task):
+        return CartPoleState(**self._start(key), **task)
+
+    def transition(self, key, state, action, params):
+        state = cartpole_step(state, action, self.dynamics(state))
+        terminated = (jnp.abs(state.x) > X_THRESHOLD) | (jnp.abs(state.theta) > THETA_THRESHOLD)
+        return state, jnp.ones((), jnp.float32), terminated
+
+    def get_obs(self, state, params=None, key=None):
+        return jnp.stack([state.x, state.x_dot, state.theta, state.theta_dot])
+
+    @property
+    def num_actions(self) -> int:
+        return 2
+
+    def action_space(self, params=None):
+        return spaces.Discrete(2)
+
+    def observation_space(self, params=None):
+        high = jnp.array([X_THRESHOLD * 2, jnp.finfo(jnp.float32).max, THETA_THRESHOLD * 2, jnp.finfo(jnp.float32).max])
+        return spaces.Box(-high, high, (4,), jnp.float32)
+
+    def task_space(self, params=None):
+        return spaces.Box(-1.0, 1.0, (TASK_DIM,), jnp.float32)
+
+
+class CartPoleTask(CartPole):
+    """CartPole whose descriptor is a one-hot id among R training tasks (zeros outside `train`)."""
+
+    gymnax_id = "CartPoleTask-importjax"
+
+    def __init__(self, num_train_tasks: int = 10, **param_options):
+        if not isinstance(num_train_tasks, int) or isinstance(num_train_tasks, bool) or num_train_tasks < 1:
+            raise core.TaskOptionError(f"num_train_tasks: got {num_train_tasks!r}, allowed: an integer >= 1")
+        self.num_train_tasks = num_train_tasks
+        super().__init__(**param_options)
+        train_keys = jax.random.split(jax.random.PRNGKey(core.POOL_SEEDS[core.TEST] + 1), num_train_tasks)
+        self.train_pool = jax.vmap(_uniform_task)(train_keys)
+
+    def dynamics(self, state: CartPoleTaskState) -> jax.Array:
+        return state.dynamics
+
+    def sample_task(self, key, params):
+        key_id, key_val, key_test = jax.random.split(key, 3)
+        task_id = jax.random.randint(key_id, (), 0, self.num_train_tasks)
+        dynamics = core.select_by_split(
+            params.split, self.train_pool[task_id], core.pick(key_val, self.val_pool), core.pick(key_test, self.test_pool)
+        )
+        one_hot = jax.nn.one_hot(task_id, self.num_train_tasks) * (params.split == core.TRAIN)
+        return {"task": one_hot, "dynamics": dynamics}
+
+    def initial_state(self, key, params, task):
+        return CartPoleTaskState(**self._start(key), **task)
+
+    def task_space(self, params=None):
+        return spaces.Box(0.0, 1.0, (self.num_train_tasks,), jnp.float32)
