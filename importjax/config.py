@@ -1,0 +1,56 @@
+"""Hyperparameters: value ones are pytree leaves (a grid is a vmap), shape ones compile once per value."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax.numpy as jnp
+from flax import struct
+
+
+@struct.dataclass
+class HParams:
+    """Value hyperparameters; every field is a leaf, so a batch of them vmaps."""
+
+    lr: float = 3e-3
+    entropy_coef: float = 1e-2
+    critic_coef: float = 1e-1
+    beta: float = 1e-1
+    gamma: float = 0.95
+    ucb_c: float = 1.0
+    window: float = 25.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Shape:
+    """Shape hyperparameters (they set array sizes): one compiled program per distinct value."""
+
+    hidden_size: int = 32
+    task_embedding_size: int = 32
+    episodes_per_update: int = 32
+    informed_fraction: float = 0.5
+
+    def split_episodes(self) -> tuple[int, int]:
+        """(history episodes, informed episodes) of an update: (1 − λ)·M and λ·M."""
+        informed = int(round(self.informed_fraction * self.episodes_per_update))
+        return self.episodes_per_update - informed, informed
+
+
+VALUE_KEYS = tuple(f.name for f in dataclasses.fields(HParams))
+SHAPE_KEYS = tuple(f.name for f in dataclasses.fields(Shape))
+GRID_KEYS = VALUE_KEYS + SHAPE_KEYS
+
+
+def split_config(config: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split a flat config into its value part and its shape part."""
+    return (
+        {k: v for k, v in config.items() if k in VALUE_KEYS},
+        {k: v for k, v in config.items() if k in SHAPE_KEYS},
+    )
+
+
+def stack_hparams(values: list[dict[str, Any]]) -> HParams:
+    """A batch of HParams with a leading axis, one row per config (float32 leaves)."""
+    rows = [HParams(**v) for v in values]
+    return HParams(**{k: jnp.asarray([getattr(r, k) for r in rows], jnp.float32) for k in VALUE_KEYS})

@@ -1,0 +1,106 @@
+"""What every method shares: networks, the two behaviours (history and informed) and the A2C term."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import jax
+import jax.numpy as jnp
+
+from importjax.config import HParams, Shape
+from importjax.losses import policy_gradient_loss
+from importjax.networks import Networks, Params
+from importjax.problems import Problem
+from importjax.rollout import Policy, StepOutput, Trajectory, rollout
+
+LossTerms = dict[str, jax.Array]
+
+
+class Method:
+    """A method states its parameter groups, its loss terms and its test-time policy."""
+
+    name: ClassVar[str]
+    groups: ClassVar[tuple[str, ...]]
+    # Grid keys that change this method's behaviour (others are ignored in its grid).
+    value_keys: ClassVar[tuple[str, ...]] = ("lr", "entropy_coef", "critic_coef", "gamma")
+    shape_keys: ClassVar[tuple[str, ...]] = ("hidden_size", "episodes_per_update")
+    # Values this method always uses, whatever the grid says (IMPORT(β=0) fixes β).
+    fixed_values: ClassVar[dict[str, float]] = {}
+    learns: ClassVar[bool] = True
+    families: ClassVar[tuple[str, ...] | None] = None  # None: every family
+
+    def __init__(self, problem: Problem, shape: Shape):
+        self.problem = problem
+        self.shape = shape
+        self.networks = Networks(
+            num_actions=problem.num_actions,
+            obs_shape=problem.obs_shape,
+            task_dim=problem.task_dim,
+            belief_kind=problem.defaults.belief_kind,
+            hidden_size=shape.hidden_size,
+            task_embedding_size=shape.task_embedding_size,
+        )
+
+    # --- parameters -----------------------------------------------------------------------
+    @property
+    def latent_size(self) -> int:
+        """Size of the latent the policy head reads (z_t unless the method embeds it)."""
+        return self.shape.hidden_size
+
+    def init(self, key: jax.Array) -> Params:
+        return self.networks.init(key, self.groups, self.latent_size)
+
+    # --- what differs between methods ---------------------------------------------------
+    def loss_terms(self, params: Params, hparams: HParams, key: jax.Array) -> tuple[LossTerms, jax.Array]:
+        """The method's loss terms (summed for the update) and the env steps its rollouts took."""
+        raise NotImplementedError
+
+    def test_policy(self, params: Params, hparams: HParams) -> Policy:
+        """The policy evaluated on validation and test tasks (it must not read μ, except the oracle)."""
+        raise NotImplementedError
+
+    # --- shared pieces ------------------------------------------------------------------
+    def collect(self, policy: Policy, key: jax.Array, num_episodes: int) -> Trajectory:
+        """Training episodes of `policy` on the train split."""
+        p = self.problem
+        return rollout(p.env, p.env_params, policy, key, num_episodes, p.num_steps)
+
+    def a2c(self, trajectory: Trajectory, hparams: HParams, pg_weight: jax.Array | float = 1.0) -> jax.Array:
+        return policy_gradient_loss(
+            trajectory,
+            hparams.gamma,
+            hparams.entropy_coef,
+            hparams.critic_coef,
+            self.problem.defaults.use_critic,
+            pg_weight,
+        )
+
+    def history_embedding(self, params: Params, history: jax.Array) -> jax.Array:
+        """The latent the policy head reads from z_t: z_t itself unless a method embeds it."""
+        return history
+
+    def history_policy(self, params: Params) -> Policy:
+        """π_H: GRU over (a_{t−1}, s_t), then the policy head on the (embedded) history."""
+        networks = self.networks
+
+        def act(hidden, obs, prev_action, task, key):
+            hidden = networks.history_step(params, hidden, prev_action, obs)
+            latent = self.history_embedding(params, hidden)
+            out = StepOutput(
+                networks.policy(params, obs, latent),
+                networks.value(params, obs, latent),
+                {"history": hidden, "latent": latent},
+            )
+            return hidden, out
+
+        return Policy(lambda n: jnp.zeros((n, networks.hidden_size)), act)
+
+    def informed_policy(self, params: Params) -> Policy:
+        """π_μ = φ ∘ f_μ, acting on the true task μ_t."""
+        networks = self.networks
+
+        def act(carry, obs, prev_action, task, key):
+            latent = networks.apply(params, "task_embedding", task)
+            return carry, StepOutput(networks.policy(params, obs, latent), networks.value(params, obs, latent))
+
+        return Policy(lambda n: (), act)

@@ -1,0 +1,52 @@
+"""IMPORT: π_H = φ ∘ f_H and π_μ = φ ∘ f_μ share the policy head φ.
+
+Each update collects (1 − λ)·M episodes of π_H and λ·M of π_μ; the loss is A + B + C where
+A is A2C on π_H's buffer (f_H, GRU, φ), B is A2C on π_μ's buffer with its policy-gradient term
+weighted by λ (f_μ, φ; Algorithm 2 of the paper), and C = β·‖f_H(τ_t) − sg(f_μ(μ_t))‖² on π_H's
+buffer, which reaches f_H (and the GRU under it) only.
+"""
+
+import jax
+import jax.numpy as jnp
+
+from importjax.losses import episode_mean
+from importjax.methods.base import Method
+
+
+class Import(Method):
+    name = "import"
+    groups = ("history_encoder", "history_embedding", "task_embedding", "policy_head", "critic")
+    value_keys = (*Method.value_keys, "beta")
+    shape_keys = ("hidden_size", "task_embedding_size", "episodes_per_update", "informed_fraction")
+
+    @property
+    def latent_size(self):
+        return self.shape.task_embedding_size
+
+    def history_embedding(self, params, history):
+        return self.networks.apply(params, "history_embedding", history)
+
+    def loss_terms(self, params, hparams, key):
+        key_history, key_informed = jax.random.split(key)
+        history_episodes, informed_episodes = self.shape.split_episodes()
+        history = self.collect(self.history_policy(params), key_history, history_episodes)
+        informed = self.collect(self.informed_policy(params), key_informed, informed_episodes)
+        task_embedding = jax.lax.stop_gradient(self.networks.apply(params, "task_embedding", history.tasks))
+        distance = jnp.sum((history.extras["latent"] - task_embedding) ** 2, -1)
+        terms = {
+            "A": self.a2c(history, hparams),
+            "B": self.a2c(informed, hparams, pg_weight=self.shape.informed_fraction),
+            "C": hparams.beta * episode_mean(distance, history),
+        }
+        return terms, history.env_steps() + informed.env_steps()
+
+    def test_policy(self, params, hparams):
+        return self.history_policy(params)
+
+
+class ImportBeta0(Import):
+    """IMPORT without the auxiliary loss C (β = 0), reported separately as in the paper."""
+
+    name = "import-b0"
+    value_keys = Method.value_keys
+    fixed_values = {"beta": 0.0}

@@ -1,0 +1,49 @@
+"""TS (Thompson sampling): the informed policy π_μ acting on μ̃ ~ belief(z_t), resampled every step.
+
+Each update trains π_μ by A2C on λ·M informed episodes and the GRU belief by MLE of μ_t on
+(1 − λ)·M episodes of the Thompson-sampling behaviour itself.
+"""
+
+import jax
+import jax.numpy as jnp
+
+from importjax.losses import episode_mean
+from importjax.methods.base import Method
+from importjax.networks import belief_sample_to_task, belief_target
+from importjax.rollout import Policy, StepOutput
+
+
+class ThompsonSampling(Method):
+    name = "ts"
+    groups = ("history_encoder", "belief", "task_embedding", "policy_head", "critic")
+    shape_keys = ("hidden_size", "task_embedding_size", "episodes_per_update", "informed_fraction")
+
+    @property
+    def latent_size(self):
+        return self.shape.task_embedding_size
+
+    def sampling_policy(self, params) -> Policy:
+        networks = self.networks
+        kind = networks.belief_kind
+
+        def act(hidden, obs, prev_action, task, key):
+            hidden = networks.history_step(params, hidden, prev_action, obs)
+            sample = jax.lax.stop_gradient(networks.belief(params, hidden).sample(seed=key))
+            latent = networks.apply(params, "task_embedding", belief_sample_to_task(kind, sample, networks.task_dim))
+            out = StepOutput(networks.policy(params, obs, latent), networks.value(params, obs, latent), {"history": hidden})
+            return hidden, out
+
+        return Policy(lambda n: jnp.zeros((n, networks.hidden_size)), act)
+
+    def loss_terms(self, params, hparams, key):
+        key_sampling, key_informed = jax.random.split(key)
+        sampling_episodes, informed_episodes = self.shape.split_episodes()
+        sampling = self.collect(self.sampling_policy(params), key_sampling, sampling_episodes)
+        informed = self.collect(self.informed_policy(params), key_informed, informed_episodes)
+        belief = self.networks.belief(params, sampling.extras["history"])
+        log_likelihood = belief.log_prob(belief_target(self.networks.belief_kind, sampling.tasks))
+        terms = {"B": self.a2c(informed, hparams), "mle": -episode_mean(log_likelihood, sampling)}
+        return terms, sampling.env_steps() + informed.env_steps()
+
+    def test_policy(self, params, hparams):
+        return self.sampling_policy(params)

@@ -1,0 +1,56 @@
+"""UCB1 and sliding-window UCB (Garivier & Moulines, 2011) for the bandit, as policies in JAX.
+
+Index of arm k after t pulls: mean_k + c·sqrt(log(min(t, τ)) / n_k) over the last τ pulls
+(τ = ∞ for UCB1); an arm unpulled in the window is tried first, ties are broken at random.
+The exploration constant c (and the window τ) are tuned on validation tasks like any hyperparameter.
+"""
+
+import jax
+import jax.numpy as jnp
+
+from importjax.methods.base import Method
+from importjax.rollout import Policy, StepOutput
+
+
+class UCB(Method):
+    name = "ucb"
+    groups = ()
+    value_keys = ("ucb_c",)
+    shape_keys = ()
+    learns = False
+    families = ("bandit",)
+    sliding_window = False
+
+    def test_policy(self, params, hparams):
+        num_arms, horizon = self.problem.num_actions, self.problem.num_steps
+        window = hparams.window if self.sliding_window else jnp.inf
+
+        def initial_carry(n):
+            return jnp.zeros((n, horizon), jnp.int32) - 1, jnp.zeros((n, horizon)), jnp.zeros((n,), jnp.int32)
+
+        def act(carry, obs, prev_action, task, key):
+            actions, rewards, t = carry
+            # Record the previous pull and the reward it earned (the observation).
+            rows = jnp.arange(actions.shape[0])
+            write = jnp.maximum(t - 1, 0)
+            actions = jnp.where((t > 0)[:, None], actions.at[rows, write].set(prev_action), actions)
+            rewards = jnp.where((t > 0)[:, None], rewards.at[rows, write].set(obs[:, 0]), rewards)
+            in_window = jnp.arange(horizon)[None, :] >= (t[:, None] - window)
+            pulls = jax.nn.one_hot(actions, num_arms) * in_window[..., None]  # (N, T, K); -1 gives zeros
+            counts = pulls.sum(1)
+            means = (pulls * rewards[..., None]).sum(1) / jnp.maximum(counts, 1)
+            log_t = jnp.log(jnp.maximum(jnp.minimum(t, window), 1.0))[:, None]
+            index = means + hparams.ucb_c * jnp.sqrt(log_t / jnp.maximum(counts, 1))
+            noise = jax.random.uniform(key, index.shape)
+            index = jnp.where(counts == 0, 1e3 + noise, index + 1e-5 * noise)
+            choice = jax.nn.one_hot(jnp.argmax(index, -1), num_arms)
+            logits = jnp.where(choice > 0, 0.0, -jnp.inf)
+            return (actions, rewards, t + 1), StepOutput(logits, jnp.zeros(actions.shape[0]))
+
+        return Policy(initial_carry, act)
+
+
+class SlidingWindowUCB(UCB):
+    name = "sw-ucb"
+    value_keys = ("ucb_c", "window")
+    sliding_window = True

@@ -1,0 +1,177 @@
+"""Flax networks of the paper's appendix B.2, one module per parameter group.
+
+Groups (the names gradient-routing contracts speak of):
+- `history_encoder`: GRU(hs) over concat(block(one-hot a_{t-1}), block(s_t)); its carry is z_t.
+- `history_embedding`: f_H, a block from z_t to size hs_μ (IMPORT).
+- `task_embedding`: f_μ = tanh(linear(μ_t)) to size hs_μ.
+- `policy_head`: φ(s_t, latent), softmax policy over actions.
+- `critic`: V(s_t, latent).
+- `belief`: parameters of a distrax belief over μ_t from z_t (TS, TI).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import distrax
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+Params = dict[str, Any]
+
+
+class MLPBlock(nn.Module):
+    """One linear layer followed by tanh."""
+
+    features: int
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        return jnp.tanh(nn.Dense(self.features)(x))
+
+
+class HistoryEncoder(nn.Module):
+    """One GRU step over the embedded previous action and current state; returns the new z_t."""
+
+    hidden_size: int
+    num_actions: int
+
+    @nn.compact
+    def __call__(self, hidden: jax.Array, prev_action: jax.Array, obs: jax.Array) -> jax.Array:
+        # prev_action is -1 at the first step of an episode, whose one-hot is all zeros.
+        action_embedding = MLPBlock(self.hidden_size, name="action_block")(jax.nn.one_hot(prev_action, self.num_actions))
+        state_embedding = MLPBlock(self.hidden_size, name="state_block")(obs)
+        hidden, _ = nn.GRUCell(features=self.hidden_size, name="gru")(
+            hidden, jnp.concatenate([action_embedding, state_embedding], -1)
+        )
+        return hidden
+
+
+class Head(nn.Module):
+    """A head reading its own state block and a latent: block(concat(block(s), latent)) -> linear."""
+
+    hidden_size: int
+    outputs: int
+
+    @nn.compact
+    def __call__(self, obs: jax.Array, latent: jax.Array) -> jax.Array:
+        state_embedding = MLPBlock(self.hidden_size, name="state_block")(obs)
+        hidden = MLPBlock(self.hidden_size, name="hidden_block")(jnp.concatenate([state_embedding, latent], -1))
+        return nn.Dense(self.outputs, name="output")(hidden)
+
+
+class TaskEmbedding(nn.Module):
+    """f_μ: tanh(linear(μ))."""
+
+    features: int
+
+    @nn.compact
+    def __call__(self, task: jax.Array) -> jax.Array:
+        return jnp.tanh(nn.Dense(self.features)(task))
+
+
+BELIEF_KINDS = ("beta", "normal", "bernoulli", "categorical")
+
+
+class BeliefHead(nn.Module):
+    """Parameters of the belief over μ from z_t (two MLP outputs of size |μ| where needed)."""
+
+    kind: str
+    task_dim: int
+
+    @nn.compact
+    def __call__(self, history: jax.Array) -> jax.Array:
+        outputs = 2 * self.task_dim if self.kind in ("beta", "normal") else self.task_dim
+        return nn.Dense(outputs)(history)
+
+
+def belief_distribution(kind: str, raw: jax.Array) -> distrax.Distribution:
+    """The distrax belief over μ_t for the family's task kind, from BeliefHead's outputs."""
+    if kind == "beta":
+        alpha, beta = jnp.split(jax.nn.softplus(raw) + 1e-3, 2, -1)
+        return distrax.Independent(distrax.Beta(alpha, beta), 1)
+    if kind == "normal":
+        mean, variance = jnp.split(raw, 2, -1)
+        return distrax.MultivariateNormalDiag(mean, jnp.sqrt(jax.nn.sigmoid(variance)) + 1e-3)
+    if kind == "bernoulli":
+        return distrax.Independent(distrax.Bernoulli(logits=raw), 1)
+    if kind == "categorical":
+        return distrax.Categorical(logits=raw)
+    raise ValueError(f"belief kind: got {kind!r}, allowed: {', '.join(BELIEF_KINDS)}")
+
+
+def belief_target(kind: str, task: jax.Array) -> jax.Array:
+    """μ_t expressed in the belief's support (clipped into (0, 1), {0, 1} or an id)."""
+    if kind == "beta":
+        return jnp.clip(task, 1e-3, 1 - 1e-3)
+    if kind == "bernoulli":
+        return (task > 0).astype(jnp.int32)
+    if kind == "categorical":
+        return jnp.argmax(task, -1)
+    return task
+
+
+def belief_sample_to_task(kind: str, sample: jax.Array, task_dim: int) -> jax.Array:
+    """A belief sample μ̃ in the task descriptor's own encoding."""
+    if kind == "bernoulli":
+        return 2.0 * sample.astype(jnp.float32) - 1.0
+    if kind == "categorical":
+        return jax.nn.one_hot(sample, task_dim)
+    return sample
+
+
+@dataclasses.dataclass(frozen=True)
+class Networks:
+    """The modules of every group, for one set of shapes; a method uses the groups it names."""
+
+    num_actions: int
+    obs_shape: tuple[int, ...]
+    task_dim: int
+    belief_kind: str
+    hidden_size: int = 32
+    task_embedding_size: int = 32
+
+    @property
+    def modules(self) -> dict[str, nn.Module]:
+        return {
+            "history_encoder": HistoryEncoder(self.hidden_size, self.num_actions),
+            "history_embedding": MLPBlock(self.task_embedding_size),
+            "task_embedding": TaskEmbedding(self.task_embedding_size),
+            "policy_head": Head(self.hidden_size, self.num_actions),
+            "critic": Head(self.hidden_size, 1),
+            "belief": BeliefHead(self.belief_kind, self.task_dim),
+        }
+
+    def init(self, key: jax.Array, groups: tuple[str, ...], latent_size: int) -> Params:
+        """Parameters of the named groups; heads are built for a latent of `latent_size`."""
+        obs = jnp.zeros(self.obs_shape)
+        hidden = jnp.zeros(self.hidden_size)
+        example_inputs = {
+            "history_encoder": (hidden, jnp.zeros((), jnp.int32), obs),
+            "history_embedding": (hidden,),
+            "task_embedding": (jnp.zeros(self.task_dim),),
+            "policy_head": (obs, jnp.zeros(latent_size)),
+            "critic": (obs, jnp.zeros(latent_size)),
+            "belief": (hidden,),
+        }
+        keys = jax.random.split(key, len(groups))
+        return {g: self.modules[g].init(k, *example_inputs[g]) for g, k in zip(groups, keys, strict=True)}
+
+    def apply(self, params: Params, group: str, *args: jax.Array) -> jax.Array:
+        return self.modules[group].apply(params[group], *args)
+
+    def history_step(self, params: Params, hidden: jax.Array, prev_action: jax.Array, obs: jax.Array) -> jax.Array:
+        return self.apply(params, "history_encoder", hidden, prev_action, obs)
+
+    def policy(self, params: Params, obs: jax.Array, latent: jax.Array) -> jax.Array:
+        """Logits of φ(s, latent)."""
+        return self.apply(params, "policy_head", obs, latent)
+
+    def value(self, params: Params, obs: jax.Array, latent: jax.Array) -> jax.Array:
+        """V(s, latent); the critic trains only itself, so the latent is a stop-gradient."""
+        return self.apply(params, "critic", obs, jax.lax.stop_gradient(latent))[..., 0]
+
+    def belief(self, params: Params, history: jax.Array) -> distrax.Distribution:
+        return belief_distribution(self.belief_kind, self.apply(params, "belief", history))

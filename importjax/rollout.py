@@ -1,0 +1,120 @@
+"""The one rollout every method and every evaluation uses: N full episodes, time-major.
+
+Each of the N environments runs one episode from its reset for exactly T = max_steps_in_episode
+steps; steps after a termination are masked out (`alive`), so the buffer holds N complete
+episodes. The agent's memory starts at zero with the episode and is never reset by a task change,
+which the environment applies inside its own step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import distrax
+import jax
+import jax.numpy as jnp
+
+from envs_jax import TaskEnvironment
+
+
+class StepOutput(NamedTuple):
+    """What a policy returns for a batch of N environments at one step."""
+
+    logits: jax.Array  # (N, A)
+    value: jax.Array  # (N,)
+    extras: Any = ()  # method-specific per-step outputs (e.g. z_t, embeddings)
+
+
+# act(carry, obs, prev_action, task, key) -> (carry, StepOutput); everything batched over N.
+ActFn = Callable[[Any, jax.Array, jax.Array, jax.Array, jax.Array], tuple[Any, StepOutput]]
+
+
+class Policy(NamedTuple):
+    """A behaviour: its initial memory for N episodes and its step function."""
+
+    initial_carry: Callable[[int], Any]
+    act: ActFn
+
+
+class Trajectory(NamedTuple):
+    """N episodes of T steps, time-major (T, N, ...)."""
+
+    obs: jax.Array
+    prev_actions: jax.Array
+    actions: jax.Array
+    rewards: jax.Array  # zero where not alive
+    alive: jax.Array  # the step belongs to the episode
+    terminated: jax.Array  # the episode terminated at this step (no bootstrap)
+    tasks: jax.Array  # μ_t the step was taken under
+    logits: jax.Array
+    values: jax.Array
+    extras: Any
+    bootstrap_value: jax.Array  # (N,) V at s_T for episodes still running at T (truncated)
+
+    @property
+    def num_episodes(self) -> int:
+        return self.alive.shape[1]
+
+    def episode_returns(self) -> jax.Array:
+        """Undiscounted return of each episode, (N,)."""
+        return self.rewards.sum(0)
+
+    def env_steps(self) -> jax.Array:
+        return self.alive.sum().astype(jnp.int32)
+
+
+def batch_params(env_params: Any, num_envs: int) -> Any:
+    """Give every scalar params leaf a leading axis of size N; leaves with an axis are per-env already."""
+
+    def batch(leaf):
+        leaf = jnp.asarray(leaf)
+        return jnp.broadcast_to(leaf, (num_envs,)) if leaf.ndim == 0 else leaf
+
+    return jax.tree.map(batch, env_params)
+
+
+def rollout(
+    env: TaskEnvironment, env_params: Any, policy: Policy, key: jax.Array, num_envs: int, num_steps: int
+) -> Trajectory:
+    """Roll out `policy` for one episode in each of `num_envs` environments.
+
+    `env_params` may be shared or batched over the N environments (e.g. a split per env).
+    """
+    env_params = batch_params(env_params, num_envs)
+    key_reset, key_steps, key_final = jax.random.split(key, 3)
+    obs, env_state = jax.vmap(env.reset_env)(jax.random.split(key_reset, num_envs), env_params)
+    carry = policy.initial_carry(num_envs)
+    first_action = jnp.full((num_envs,), -1, jnp.int32)
+
+    def step(loop, key):
+        env_state, obs, prev_action, carry, alive = loop
+        key_act, key_sample, key_env = jax.random.split(key, 3)
+        task = jax.vmap(env.task)(env_state)
+        carry, out = policy.act(carry, obs, prev_action, task, key_act)
+        action = distrax.Categorical(logits=out.logits).sample(seed=key_sample).astype(jnp.int32)
+        next_obs, env_state, reward, terminated, _ = jax.vmap(env.step_env)(
+            jax.random.split(key_env, num_envs), env_state, action, env_params
+        )
+        record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, out)
+        return (env_state, next_obs, action, carry, alive & ~terminated), record
+
+    init = (env_state, obs, first_action, carry, jnp.ones((num_envs,), bool))
+    (env_state, obs, prev_action, carry, alive), records = jax.lax.scan(
+        step, init, jax.random.split(key_steps, num_steps)
+    )
+    obs_t, prev_t, actions, rewards, alive_t, terminated, tasks, out = records
+    _, final = policy.act(carry, obs, prev_action, jax.vmap(env.task)(env_state), key_final)
+    return Trajectory(
+        obs=obs_t,
+        prev_actions=prev_t,
+        actions=actions,
+        rewards=rewards,
+        alive=alive_t,
+        terminated=terminated,
+        tasks=tasks,
+        logits=out.logits,
+        values=out.value,
+        extras=out.extras,
+        bootstrap_value=jnp.where(alive, final.value, 0.0),
+    )
