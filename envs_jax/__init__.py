@@ -37,4 +37,12 @@ def _register() -> None:
 
 _register()
 
-__all__ = ["FAMILIES", "POOL_SIZE", "SPLITS", "TaskEnvironment", "TaskOptionError", "make", *[c.__name__ for c in FAMILIES.values()]]
+__all__ = [
+    "FAMILIES",
+    "POOL_SIZE",
+    "SPLITS",
+    "TaskEnvironment",
+    "TaskOptionError",
+    "make",
+    *[c.__name__ for c in FAMILIES.values()],
+]

@@ -111,23 +111,33 @@ class Acrobot(core.TaskEnvironment):
         "torque_noise_max": (lambda v: v >= 0, "a number >= 0"),
     }
 
+    task_uniforms = TASK_DIM
+    init_uniforms = 4
+    transition_uniforms = 1
+
     def __init__(self, **param_options):
         super().__init__(**param_options)
         self.val_pool = core.build_pool(_uniform_task, core.VAL)
         self.test_pool = core.build_pool(_uniform_task, core.TEST)
+        self.eval_pools = core.stack_pools(self.val_pool, self.test_pool)
 
-    def sample_task(self, key, params):
-        return {"task": core.draw_from_split(key, params.split, _uniform_task, self.val_pool, self.test_pool)}
+    def task_from_uniforms(self, uniforms, params):
+        fresh = 2.0 * uniforms - 1.0
+        return {"task": core.task_from_split(uniforms[0], params.split, fresh, self.eval_pools)}
 
-    def initial_state(self, key, params, task):
-        angle_1, angle_2, velocity_1, velocity_2 = jax.random.uniform(key, (4,), minval=-0.1, maxval=0.1)
+    def initial_state_from_uniforms(self, uniforms, params, task):
+        angle_1, angle_2, velocity_1, velocity_2 = 0.2 * uniforms - 0.1
         return AcrobotState(
-            joint_angle_1=angle_1, joint_angle_2=angle_2, velocity_1=velocity_1, velocity_2=velocity_2,
-            task=task["task"], time=0,
+            joint_angle_1=angle_1,
+            joint_angle_2=angle_2,
+            velocity_1=velocity_1,
+            velocity_2=velocity_2,
+            task=task["task"],
+            time=0,
         )
 
-    def transition(self, key, state, action, params):
-        noise = jax.random.uniform(key, minval=-1.0, maxval=1.0) * params.torque_noise_max
+    def transition_from_uniforms(self, uniforms, state, action, params):
+        noise = (2.0 * uniforms[0] - 1.0) * params.torque_noise_max
         torque = (action - 1.0) * physics(state.task)["torque_sign"] + noise
         state = acrobot_step(state, torque, state.task)
         terminated = -jnp.cos(state.joint_angle_1) - jnp.cos(state.joint_angle_2 + state.joint_angle_1) > 1.0

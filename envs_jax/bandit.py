@@ -37,6 +37,8 @@ class Bandit(core.TaskEnvironment):
 
     gymnax_id = "Bandit-importjax"
     params_type = BanditParams
+    init_uniforms = 0
+    transition_uniforms = 1  # the Bernoulli reward; task_uniforms (K + 1) is set per instance
     param_checks = {
         "mu_max": (core.probability, "a probability in [0, 1]"),
         "mu_min": (core.probability, "a probability in [0, 1]"),
@@ -51,6 +53,8 @@ class Bandit(core.TaskEnvironment):
         super().__init__(**param_options)
         self.val_pool = core.build_pool(self._draw, core.VAL)
         self.test_pool = core.build_pool(self._draw, core.TEST)
+        self.eval_pools = core.stack_pools(self.val_pool, self.test_pool)
+        self.task_uniforms = num_arms + 1
 
     def check_params(self, params: BanditParams) -> None:
         if params.mu_min > params.mu_max:
@@ -65,16 +69,17 @@ class Bandit(core.TaskEnvironment):
             uniforms=jax.random.uniform(key_others, (self.num_arms,)),
         )
 
-    def sample_task(self, key, params):
-        draw = core.draw_from_split(key, params.split, self._draw, self.val_pool, self.test_pool)
+    def task_from_uniforms(self, uniforms, params):
+        fresh = BanditDraw(best_arm=core.uniform_index(uniforms[0], self.num_arms), uniforms=uniforms[1:])
+        draw = core.task_from_split(uniforms[0], params.split, fresh, self.eval_pools)
         arms = jnp.arange(self.num_arms)
         return {"task": jnp.where(arms == draw.best_arm, params.mu_max, draw.uniforms * params.mu_min)}
 
-    def initial_state(self, key, params, task):
+    def initial_state_from_uniforms(self, uniforms, params, task):
         return BanditState(task=task["task"], last_reward=jnp.zeros((), jnp.float32), time=0)
 
-    def transition(self, key, state, action, params):
-        reward = jax.random.bernoulli(key, state.task[action]).astype(jnp.float32)
+    def transition_from_uniforms(self, uniforms, state, action, params):
+        reward = (uniforms[0] < state.task[action]).astype(jnp.float32)
         state = state.replace(last_reward=reward, time=state.time + 1)
         return state, reward, jnp.asarray(False)
 

@@ -86,26 +86,32 @@ class CartPole(core.TaskEnvironment):
     params_type = CartPoleParams
     param_checks = {**core.RHO_CHECK, **core.STEPS_CHECK}
 
+    task_uniforms = TASK_DIM
+    init_uniforms = 4
+    transition_uniforms = 0
+
     def __init__(self, **param_options):
         super().__init__(**param_options)
         self.val_pool = core.build_pool(_uniform_task, core.VAL)
         self.test_pool = core.build_pool(_uniform_task, core.TEST)
+        self.eval_pools = core.stack_pools(self.val_pool, self.test_pool)
 
     def dynamics(self, state: CartPoleState) -> jax.Array:
         """The normalised physics the next transition uses."""
         return state.task
 
-    def sample_task(self, key, params):
-        return {"task": core.draw_from_split(key, params.split, _uniform_task, self.val_pool, self.test_pool)}
+    def task_from_uniforms(self, uniforms, params):
+        fresh = 2.0 * uniforms - 1.0
+        return {"task": core.task_from_split(uniforms[0], params.split, fresh, self.eval_pools)}
 
-    def _start(self, key: jax.Array) -> dict[str, jax.Array]:
-        x, x_dot, theta, theta_dot = jax.random.uniform(key, (4,), minval=-0.05, maxval=0.05)
+    def _start(self, uniforms: jax.Array) -> dict[str, jax.Array]:
+        x, x_dot, theta, theta_dot = 0.1 * uniforms - 0.05
         return {"x": x, "x_dot": x_dot, "theta": theta, "theta_dot": theta_dot, "time": 0}
 
-    def initial_state(self, key, params, task):
-        return CartPoleState(**self._start(key), **task)
+    def initial_state_from_uniforms(self, uniforms, params, task):
+        return CartPoleState(**self._start(uniforms), **task)
 
-    def transition(self, key, state, action, params):
+    def transition_from_uniforms(self, uniforms, state, action, params):
         state = cartpole_step(state, action, self.dynamics(state))
         terminated = (jnp.abs(state.x) > X_THRESHOLD) | (jnp.abs(state.theta) > THETA_THRESHOLD)
         return state, jnp.ones((), jnp.float32), terminated
@@ -121,7 +127,9 @@ class CartPole(core.TaskEnvironment):
         return spaces.Discrete(2)
 
     def observation_space(self, params=None):
-        high = jnp.array([X_THRESHOLD * 2, jnp.finfo(jnp.float32).max, THETA_THRESHOLD * 2, jnp.finfo(jnp.float32).max])
+        high = jnp.array(
+            [X_THRESHOLD * 2, jnp.finfo(jnp.float32).max, THETA_THRESHOLD * 2, jnp.finfo(jnp.float32).max]
+        )
         return spaces.Box(-high, high, (4,), jnp.float32)
 
     def task_space(self, params=None):
@@ -144,17 +152,17 @@ class CartPoleTask(CartPole):
     def dynamics(self, state: CartPoleTaskState) -> jax.Array:
         return state.dynamics
 
-    def sample_task(self, key, params):
-        key_id, key_val, key_test = jax.random.split(key, 3)
-        task_id = jax.random.randint(key_id, (), 0, self.num_train_tasks)
-        dynamics = core.select_by_split(
-            params.split, self.train_pool[task_id], core.pick(key_val, self.val_pool), core.pick(key_test, self.test_pool)
-        )
+    task_uniforms = 1
+
+    def task_from_uniforms(self, uniforms, params):
+        # One uniform picks the training id or the pool element: only the current split's is kept.
+        task_id = core.uniform_index(uniforms[0], self.num_train_tasks)
+        dynamics = core.task_from_split(uniforms[0], params.split, self.train_pool[task_id], self.eval_pools)
         one_hot = jax.nn.one_hot(task_id, self.num_train_tasks) * (params.split == core.TRAIN)
         return {"task": one_hot, "dynamics": dynamics}
 
-    def initial_state(self, key, params, task):
-        return CartPoleTaskState(**self._start(key), **task)
+    def initial_state_from_uniforms(self, uniforms, params, task):
+        return CartPoleTaskState(**self._start(uniforms), **task)
 
     def task_space(self, params=None):
         return spaces.Box(0.0, 1.0, (self.num_train_tasks,), jnp.float32)

@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping
+from functools import partial
 from typing import Any, ClassVar
 
 import jax
+import jax.extend.random
 import jax.numpy as jnp
+import numpy as np
 from gymnax.environments import environment
 
 SPLITS = ("train", "val", "test")
@@ -43,40 +46,24 @@ def build_pool(draw: Callable[[jax.Array], Any], split: int, size: int = POOL_SI
     return jax.tree.map(jnp.asarray, jax.vmap(draw)(keys))
 
 
-def pick(key: jax.Array, pool: Any) -> Any:
-    """One element of a pool, uniformly at random."""
-    size = jax.tree.leaves(pool)[0].shape[0]
-    index = jax.random.randint(key, (), 0, size)
-    return jax.tree.map(lambda leaf: leaf[index], pool)
-
-
-def select_by_split(split: jax.Array, train: Any, val: Any, test: Any) -> Any:
-    """Choose the draw of the current split (all three are computed; the choice is a select)."""
-    return jax.tree.map(
-        lambda t, v, s: jnp.where(split == TRAIN, t, jnp.where(split == VAL, v, s)), train, val, test
-    )
-
-
-def draw_from_split(
-    key: jax.Array, split: jax.Array, fresh: Callable[[jax.Array], Any], val_pool: Any, test_pool: Any
-) -> Any:
-    """A raw task draw: fresh from the sampler in `train`, from the fixed pool in `val` and `test`."""
-    key_fresh, key_val, key_test = jax.random.split(key, 3)
-    return select_by_split(split, fresh(key_fresh), pick(key_val, val_pool), pick(key_test, test_pool))
-
-
 class TaskEnvironment(environment.Environment):
     """Base class of the families: per-step task resampling on top of family dynamics.
 
     Subclasses define `params_type` (a flax.struct dataclass with at least `rho`, `split` and
-    `max_steps_in_episode`), `sample_task`, `initial_state`, `transition` and `get_obs`.
-    Constructor keyword options that are fields of `params_type` set the default params.
+    `max_steps_in_episode`), `get_obs`, and three random hooks written from U[0, 1) numbers:
+    `task_from_uniforms`, `initial_state_from_uniforms` and `transition_from_uniforms`, consuming
+    `task_uniforms`, `init_uniforms` and `transition_uniforms` numbers. A step then draws all its
+    randoms with one generator call. Constructor keyword options that are fields of `params_type`
+    set the default params.
     """
 
     gymnax_id: ClassVar[str]
     params_type: ClassVar[type]
     # Range checks for params fields: name -> (predicate, description of the allowed values).
     param_checks: ClassVar[Mapping[str, tuple[Callable[[Any], bool], str]]] = {}
+    task_uniforms: int
+    init_uniforms: int
+    transition_uniforms: int
 
     def __init__(self, **param_options: Any):
         super().__init__()
@@ -91,16 +78,16 @@ class TaskEnvironment(environment.Environment):
         return self._default_params
 
     # --- family hooks -------------------------------------------------------------------
-    def sample_task(self, key: jax.Array, params: Any) -> TaskFields:
-        """Fields of the state that describe a new task drawn from `params.split`."""
+    def task_from_uniforms(self, uniforms: jax.Array, params: Any) -> TaskFields:
+        """Fields of the state describing a new task of `params.split`."""
         raise NotImplementedError
 
-    def initial_state(self, key: jax.Array, params: Any, task: TaskFields) -> Any:
+    def initial_state_from_uniforms(self, uniforms: jax.Array, params: Any, task: TaskFields) -> Any:
         """The state at the start of an episode under `task`."""
         raise NotImplementedError
 
-    def transition(self, key: jax.Array, state: Any, action: jax.Array, params: Any):
-        """Family dynamics under `state.task`: returns (state, reward, terminated)."""
+    def transition_from_uniforms(self, uniforms: jax.Array, state: Any, action: jax.Array, params: Any):
+        """Family dynamics under the current task: returns (state, reward, terminated)."""
         raise NotImplementedError
 
     # --- shared mechanics ---------------------------------------------------------------
@@ -112,24 +99,107 @@ class TaskEnvironment(environment.Environment):
         """The current task descriptor μ_t."""
         return state.task
 
+    def sample_task(self, key: jax.Array, params: Any) -> TaskFields:
+        """A new task of `params.split`."""
+        return self.task_from_uniforms(draw_uniforms(key, self.task_uniforms), params)
+
+    def transition(self, key: jax.Array, state: Any, action: jax.Array, params: Any):
+        """The family dynamics alone (no task change): (state, reward, terminated)."""
+        return self.transition_from_uniforms(
+            draw_uniforms(key, self.transition_uniforms), state, action, params
+        )
+
     def reset_env(self, key: jax.Array, params: Any):
-        key_task, key_init = jax.random.split(key)
-        state = self.initial_state(key_init, params, self.sample_task(key_task, params))
+        drawn = draw_uniforms(key, self.task_uniforms + self.init_uniforms)
+        task = self.task_from_uniforms(drawn[: self.task_uniforms], params)
+        state = self.initial_state_from_uniforms(drawn[self.task_uniforms :], params, task)
         return self.get_obs(state, params), state
 
     def step_env(self, key: jax.Array, state: Any, action: jax.Array, params: Any):
-        key_dynamics, key_change, key_task = jax.random.split(key, 3)
-        state, reward, terminated = self.transition(key_dynamics, state, action, params)
-        task_changed = jax.random.uniform(key_change) < params.rho
-        new_task = self.sample_task(key_task, params)
+        """Dynamics under μ_t, then a task change with probability rho; the episode goes on either way."""
+        return self._step(draw_uniforms(key, self._step_uniforms), state, action, params)[0]
+
+    @property
+    def _step_uniforms(self) -> int:
+        return self.transition_uniforms + 1 + self.task_uniforms + self.init_uniforms
+
+    def _step(self, uniforms: jax.Array, state: Any, action: jax.Array, params: Any):
+        dynamics, change, task_uniforms, init = jnp.split(
+            uniforms, np.cumsum([self.transition_uniforms, 1, self.task_uniforms])
+        )
+        state, reward, terminated = self.transition_from_uniforms(dynamics, state, action, params)
+        new_task = self.task_from_uniforms(task_uniforms, params)
+        task_changed = change[0] < params.rho
         state = state.replace(
             **{name: jnp.where(task_changed, value, getattr(state, name)) for name, value in new_task.items()}
         )
         info = {"task_changed": task_changed}
-        return self.get_obs(state, params), state, reward.astype(jnp.float32), terminated, info
+        out = (self.get_obs(state, params), state, reward.astype(jnp.float32), terminated, info)
+        return out, new_task, init
+
+    @partial(jax.jit, static_argnames=("self",))
+    def step(self, key: jax.Array, state: Any, action: jax.Array, params: Any = None):
+        """gymnax's auto-resetting step: (obs, state, reward, terminated, truncated, info).
+
+        One generator call per step; the resampled task and the reset's task share their uniforms,
+        which is sound because exactly one of them is kept (the reset's when the episode ends).
+        """
+        if params is None:
+            params = self.default_params
+        (obs_st, state_st, reward, terminated, info), new_task, init = self._step(
+            draw_uniforms(key, self._step_uniforms), state, action, params
+        )
+        truncated = self.is_truncated(state_st, params)
+        done = jnp.logical_or(terminated, truncated)
+        state_re = self.initial_state_from_uniforms(init, params, new_task)
+        obs_re = self.get_obs(state_re, params)
+        state = jax.tree.map(lambda r, s: jnp.where(done, r, s), state_re, state_st)
+        obs = jax.tree.map(lambda r, s: jnp.where(done, r, s), obs_re, obs_st)
+        info = {**info, "terminated": terminated, "truncated": truncated, "final_observation": obs_st}
+        return obs, state, reward, terminated, truncated, info
 
     def is_terminated(self, state: Any, params: Any) -> jax.Array:
-        raise NotImplementedError("terminated is returned by transition()")
+        raise NotImplementedError("terminated is returned by transition_from_uniforms()")
+
+
+def draw_uniforms(key: jax.Array, count: int) -> jax.Array:
+    """`count` independent U[0, 1) float32 numbers from one Threefry-2x32 call.
+
+    With jax's default (partitionable) threefry, `jax.random.uniform` spends one hash block per number;
+    hashing the counters 0..count-1 with `jax.extend.random.threefry_2x32` yields two per block, which
+    is what the per-step draws of the environments are bound by. Non-threefry keys use jax.random.
+    """
+    typed = jnp.issubdtype(key.dtype, jax.dtypes.prng_key)
+    if count == 0 or (typed and "threefry" not in str(jax.random.key_impl(key))):
+        return jax.random.uniform(key, (count,))
+    data = jax.random.key_data(key) if typed else key
+    bits = jax.extend.random.threefry_2x32(data.astype(jnp.uint32), jnp.arange(count, dtype=jnp.uint32))
+    # The 23 high bits fill the mantissa of a float in [1, 2), as jax.random.uniform does.
+    return jax.lax.bitcast_convert_type((bits >> 9) | jnp.uint32(0x3F800000), jnp.float32) - 1.0
+
+
+def stack_pools(val_pool: Any, test_pool: Any) -> Any:
+    """The val and test pools stacked along the pool axis (val first), for one gather per draw."""
+    return jax.tree.map(lambda v, t: jnp.concatenate([v, t]), val_pool, test_pool)
+
+
+def uniform_index(uniform: jax.Array, size: int) -> jax.Array:
+    """A uniform integer in [0, size) from one U[0, 1) number."""
+    return jnp.minimum(jnp.floor(uniform * size).astype(jnp.int32), size - 1)
+
+
+def pick_from_pools(uniform: jax.Array, split: jax.Array, pools: Any) -> Any:
+    """A uniform element of the val pool (split val) or of the test pool (otherwise) of `stack_pools`."""
+    size = jax.tree.leaves(pools)[0].shape[0] // 2
+    index = uniform_index(uniform, size) + jnp.where(split == TEST, size, 0)
+    return jax.tree.map(lambda leaf: leaf[index], pools)
+
+
+def task_from_split(uniform: jax.Array, split: jax.Array, fresh: Any, pools: Any) -> Any:
+    """`fresh` in train, else a pool element chosen by `uniform` (it may be one of fresh's uniforms:
+    only one of the two is ever kept)."""
+    picked = pick_from_pools(uniform, split, pools)
+    return jax.tree.map(lambda f, p: jnp.where(split == TRAIN, f, p), fresh, picked)
 
 
 def make_params(params_type: type, checks: Mapping, options: Mapping[str, Any]) -> Any:

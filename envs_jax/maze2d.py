@@ -43,6 +43,9 @@ class MazeWorld(core.TaskEnvironment):
 
     params_type = MazeParams
     param_checks = {**core.RHO_CHECK, **core.STEPS_CHECK}
+    task_uniforms = 1
+    init_uniforms = 0
+    transition_uniforms = 0
 
     def __init__(self, scenario: str = "A", **param_options):
         if scenario not in SCENARIOS:
@@ -52,17 +55,19 @@ class MazeWorld(core.TaskEnvironment):
         self.start = jnp.array(SCENARIOS[scenario]["start"], jnp.int32)
         super().__init__(**param_options)
 
-    def sample_task(self, key, params):
+    def task_from_uniforms(self, uniforms, params):
         # μ has two values only, so the splits share them (the paper holds out no maze tasks).
-        return {"task": jnp.where(jax.random.bernoulli(key), 1.0, -1.0)[None]}
+        return {"task": jnp.where(uniforms[0] < 0.5, 1.0, -1.0)[None]}
 
-    def initial_state(self, key, params, task):
+    def initial_state_from_uniforms(self, uniforms, params, task):
         return MazeState(position=self.start, heading=jnp.zeros((), jnp.int32), task=task["task"], time=0)
 
-    def transition(self, key, state, action, params):
+    def transition_from_uniforms(self, uniforms, state, action, params):
         moved = jnp.clip(state.position + HEADING_STEPS[state.heading], -HALF_WIDTH, HALF_WIDTH)
         position = jnp.where(action == FORWARD, moved, state.position)
-        heading = (state.heading + jnp.where(action == TURN_LEFT, -1, jnp.where(action == TURN_RIGHT, 1, 0))) % 4
+        heading = (
+            state.heading + jnp.where(action == TURN_LEFT, -1, jnp.where(action == TURN_RIGHT, 1, 0))
+        ) % 4
         at_goal_1 = jnp.all(position == jnp.array(GOAL_1))
         at_goal_2 = jnp.all(position == jnp.array(GOAL_2))
         active_is_2 = state.task[0] > 0

@@ -41,7 +41,9 @@ class HistoryEncoder(nn.Module):
     @nn.compact
     def __call__(self, hidden: jax.Array, prev_action: jax.Array, obs: jax.Array) -> jax.Array:
         # prev_action is -1 at the first step of an episode, whose one-hot is all zeros.
-        action_embedding = MLPBlock(self.hidden_size, name="action_block")(jax.nn.one_hot(prev_action, self.num_actions))
+        action_embedding = MLPBlock(self.hidden_size, name="action_block")(
+            jax.nn.one_hot(prev_action, self.num_actions)
+        )
         state_embedding = MLPBlock(self.hidden_size, name="state_block")(obs)
         hidden, _ = nn.GRUCell(features=self.hidden_size, name="gru")(
             hidden, jnp.concatenate([action_embedding, state_embedding], -1)
@@ -58,7 +60,9 @@ class Head(nn.Module):
     @nn.compact
     def __call__(self, obs: jax.Array, latent: jax.Array) -> jax.Array:
         state_embedding = MLPBlock(self.hidden_size, name="state_block")(obs)
-        hidden = MLPBlock(self.hidden_size, name="hidden_block")(jnp.concatenate([state_embedding, latent], -1))
+        hidden = MLPBlock(self.hidden_size, name="hidden_block")(
+            jnp.concatenate([state_embedding, latent], -1)
+        )
         return nn.Dense(self.outputs, name="output")(hidden)
 
 
@@ -162,7 +166,9 @@ class Networks:
     def apply(self, params: Params, group: str, *args: jax.Array) -> jax.Array:
         return self.modules[group].apply(params[group], *args)
 
-    def history_step(self, params: Params, hidden: jax.Array, prev_action: jax.Array, obs: jax.Array) -> jax.Array:
+    def history_step(
+        self, params: Params, hidden: jax.Array, prev_action: jax.Array, obs: jax.Array
+    ) -> jax.Array:
         return self.apply(params, "history_encoder", hidden, prev_action, obs)
 
     def policy(self, params: Params, obs: jax.Array, latent: jax.Array) -> jax.Array:

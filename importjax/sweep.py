@@ -130,7 +130,9 @@ def check_grid(grid: dict[str, Any] | None) -> dict[str, list[float]]:
     return {k: list(v) for k, v in grid.items()}
 
 
-def method_configs(method: type[Method], problem: Problem, grid: dict[str, list[float]]) -> list[dict[str, Any]]:
+def method_configs(
+    method: type[Method], problem: Problem, grid: dict[str, list[float]]
+) -> list[dict[str, Any]]:
     """The method's configurations: the grid's keys that matter to it, crossed; defaults elsewhere."""
     defaults = {
         **dataclasses.asdict(HParams()),
@@ -140,7 +142,9 @@ def method_configs(method: type[Method], problem: Problem, grid: dict[str, list[
     }
     if not method.learns:
         grid = {**{k: v for k, v in DEFAULT_UCB_GRID.items() if k not in grid}, **grid}
-    relevant = [k for k in (*method.value_keys, *method.shape_keys) if k in grid and k not in method.fixed_values]
+    relevant = [
+        k for k in (*method.value_keys, *method.shape_keys) if k in grid and k not in method.fixed_values
+    ]
     configs = []
     for combo in itertools.product(*(grid[k] for k in relevant)):
         chosen = dict(zip(relevant, combo, strict=True))
@@ -231,7 +235,12 @@ class GroupRun:
 
     def stacked(self) -> EvalRecord:
         """All records so far as (runs, E) arrays."""
-        return EvalRecord(*(np.concatenate([np.asarray(getattr(r, f)) for r in self.records], 1) for f in EvalRecord._fields))
+        return EvalRecord(
+            *(
+                np.concatenate([np.asarray(getattr(r, f)) for r in self.records], 1)
+                for f in EvalRecord._fields
+            )
+        )
 
 
 def build_runs(

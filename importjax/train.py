@@ -34,6 +34,7 @@ class RunState:
     opt_state: Any
     key: jax.Array
     eval_key: jax.Array  # fixed: every evaluation sees the same task draws
+    env_step_budget: jax.Array  # a leaf, so runs of any budget share one compiled program
     env_steps: jax.Array
     updates: jax.Array
     diverged: jax.Array
@@ -64,6 +65,7 @@ class Trainer:
             opt_state=make_optimizer(hparams.lr).init(params),
             key=key_run,
             eval_key=key_eval,
+            env_step_budget=jnp.asarray(self.total_env_steps, jnp.int32),
             env_steps=jnp.zeros((), jnp.int32),
             updates=jnp.zeros((), jnp.int32),
             diverged=jnp.zeros((), bool),
@@ -98,7 +100,7 @@ class Trainer:
         (loss, env_steps), grads = jax.value_and_grad(total_loss, has_aux=True)(state.params)
         updates, opt_state = make_optimizer(hparams.lr).update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
-        active = (state.env_steps < self.total_env_steps) & ~state.diverged
+        active = (state.env_steps < state.env_step_budget) & ~state.diverged
         finite = jnp.isfinite(loss) & jnp.isfinite(optax.global_norm(grads))
         keep = active & finite
         return state.replace(
@@ -114,9 +116,11 @@ class Trainer:
         """`num_evals` periods of `eval_every` updates, each followed by an evaluation."""
 
         def period(state, _):
-            valid = (state.env_steps < self.total_env_steps) & ~state.diverged
+            valid = (state.env_steps < state.env_step_budget) & ~state.diverged
             if self.method.learns:
-                state = jax.lax.scan(lambda s, _: (self.update(s, hparams), None), state, None, self.eval_every)[0]
+                state = jax.lax.scan(
+                    lambda s, _: (self.update(s, hparams), None), state, None, self.eval_every
+                )[0]
             val, test = self.evaluate(state.params, hparams, state.eval_key)
             val, test = (jnp.where(state.diverged, jnp.nan, x) for x in (val, test))
             improved = valid & (val > state.best_val)
@@ -133,7 +137,7 @@ class Trainer:
         """Whether the run needs no more chunks."""
         if not self.method.learns:
             return jnp.asarray(True)
-        return (state.env_steps >= self.total_env_steps) | state.diverged
+        return (state.env_steps >= state.env_step_budget) | state.diverged
 
 
 def _select(condition: jax.Array, on_true: Any, on_false: Any) -> Any:

@@ -101,6 +101,8 @@ class Method:
 
         def act(carry, obs, prev_action, task, key):
             latent = networks.apply(params, "task_embedding", task)
-            return carry, StepOutput(networks.policy(params, obs, latent), networks.value(params, obs, latent))
+            return carry, StepOutput(
+                networks.policy(params, obs, latent), networks.value(params, obs, latent)
+            )
 
         return Policy(lambda n: (), act)

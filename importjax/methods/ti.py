@@ -17,7 +17,10 @@ class TaskInference(Method):
         trajectory = self.collect(self.history_policy(params), key, self.shape.episodes_per_update)
         belief = self.networks.belief(params, trajectory.extras["history"])
         log_likelihood = belief.log_prob(belief_target(self.networks.belief_kind, trajectory.tasks))
-        terms = {"A": self.a2c(trajectory, hparams), "aux": -hparams.beta * episode_mean(log_likelihood, trajectory)}
+        terms = {
+            "A": self.a2c(trajectory, hparams),
+            "aux": -hparams.beta * episode_mean(log_likelihood, trajectory),
+        }
         return terms, trajectory.env_steps()
 
     def test_policy(self, params, hparams):

@@ -29,8 +29,12 @@ class ThompsonSampling(Method):
         def act(hidden, obs, prev_action, task, key):
             hidden = networks.history_step(params, hidden, prev_action, obs)
             sample = jax.lax.stop_gradient(networks.belief(params, hidden).sample(seed=key))
-            latent = networks.apply(params, "task_embedding", belief_sample_to_task(kind, sample, networks.task_dim))
-            out = StepOutput(networks.policy(params, obs, latent), networks.value(params, obs, latent), {"history": hidden})
+            latent = networks.apply(
+                params, "task_embedding", belief_sample_to_task(kind, sample, networks.task_dim)
+            )
+            out = StepOutput(
+                networks.policy(params, obs, latent), networks.value(params, obs, latent), {"history": hidden}
+            )
             return hidden, out
 
         return Policy(lambda n: jnp.zeros((n, networks.hidden_size)), act)

@@ -1,0 +1,6 @@
+import jax
+
+# Many tests compile the same programs; a persistent cache shared by the xdist workers compiles each once.
+jax.config.update("jax_compilation_cache_dir", "/tmp/importjax-test-jax-cache")
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

@@ -1,0 +1,82 @@
+"""Gradient routing contracts: which parameter groups each loss term reaches, and which it never does."""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+from importjax.config import HParams, Shape
+from importjax.methods import METHODS
+from importjax.problems import make_problem
+
+SHAPE = Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4, informed_fraction=0.5)
+
+
+BANDIT = (("num_arms", 3), ("rho", 0.3), ("max_steps_in_episode", 10))
+DEFAULTS = HParams()
+
+
+@functools.cache
+def term_group_norms(name, family="bandit", options=BANDIT, hparams=DEFAULTS):
+    """For every loss term of the method: the L1 norm of its gradient in each parameter group."""
+    method = METHODS[name](make_problem(family, dict(options)), SHAPE)
+    params = method.init(jax.random.PRNGKey(0))
+    jacobian = jax.jit(jax.jacrev(lambda p: method.loss_terms(p, hparams, jax.random.PRNGKey(3))[0]))(params)
+    return {
+        term: {
+            group: float(sum(jnp.abs(leaf).sum() for leaf in jax.tree.leaves(g)))
+            for group, g in grads.items()
+        }
+        for term, grads in jacobian.items()
+    }
+
+
+# (method, term): groups that must receive gradient, groups that must receive exactly none.
+ROUTING = [
+    ("import", "A", {"history_encoder", "history_embedding", "policy_head", "critic"}, {"task_embedding"}),
+    ("import", "B", {"task_embedding", "policy_head", "critic"}, {"history_encoder", "history_embedding"}),
+    ("import", "C", {"history_encoder", "history_embedding"}, {"task_embedding", "policy_head", "critic"}),
+    ("ti", "A", {"history_encoder", "policy_head", "critic"}, {"belief"}),
+    ("ti", "aux", {"history_encoder", "belief"}, {"policy_head", "critic"}),
+    ("ts", "mle", {"history_encoder", "belief"}, {"task_embedding", "policy_head", "critic"}),
+    ("ts", "B", {"task_embedding", "policy_head", "critic"}, {"history_encoder", "belief"}),
+    ("rnn", "A", {"history_encoder", "policy_head", "critic"}, set()),
+    ("informed", "B", {"task_embedding", "policy_head", "critic"}, set()),
+]
+
+
+@pytest.mark.parametrize(("name", "term", "reached", "untouched"), ROUTING)
+def test_loss_term_routing(name, term, reached, untouched):
+    norms = term_group_norms(name)[term]
+    assert set(norms) == set(METHODS[name].groups)
+    for group in reached:
+        assert norms[group] > 0, f"{name}.{term} must reach {group}"
+    for group in untouched:
+        assert norms[group] == 0.0, f"{name}.{term} must not reach {group}"
+
+
+@pytest.mark.parametrize("family", ["cartpole", "maze2d", "cartpole-task", "acrobot"])
+def test_belief_routing_every_family(family):
+    """TI's auxiliary MLE never reaches the policy head, whatever the family's belief distribution."""
+    options = (
+        (("rho", 0.2), ("max_steps_in_episode", 20))
+        if family != "maze2d"
+        else (("max_steps_in_episode", 20),)
+    )
+    norms = term_group_norms("ti", family, options)["aux"]
+    assert norms["belief"] > 0 and norms["history_encoder"] > 0
+    assert norms["policy_head"] == 0.0 and norms["critic"] == 0.0
+
+
+def test_critic_loss_reaches_the_critic_only():
+    with_critic = term_group_norms("import", hparams=HParams(critic_coef=1.0, entropy_coef=0.0))["A"]
+    without = term_group_norms("import", hparams=HParams(critic_coef=0.0, entropy_coef=0.0))["A"]
+    assert without["critic"] == 0.0 and with_critic["critic"] > 0
+    for group in ("history_encoder", "history_embedding", "policy_head"):
+        assert with_critic[group] == pytest.approx(without[group], rel=1e-6)
+
+
+def test_beta_zero_removes_term_c():
+    norms = term_group_norms("import", hparams=HParams(beta=0.0))
+    assert all(v == 0.0 for v in norms["C"].values())

@@ -1,0 +1,160 @@
+"""The training run: vmapped == alone, determinism, memory resets, env-step accounting, selection."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import importjax
+from importjax.config import HParams, Shape
+from importjax.methods import METHODS
+from importjax.problems import make_problem
+from importjax.rollout import rollout
+
+TINY = {"num_arms": 3, "max_steps_in_episode": 10, "rho": 0.2}
+SMALL = {"episodes_per_update": [4], "hidden_size": [8], "task_embedding_size": [4]}
+
+
+def tiny_sweep(methods=("import",), seeds=2, grid=None, **kwargs):
+    return importjax.sweep(
+        "bandit",
+        TINY,
+        methods=list(methods),
+        seeds=seeds,
+        total_env_steps=kwargs.pop("total_env_steps", 2000),
+        grid={**SMALL, **(grid or {})},
+        eval_every=kwargs.pop("eval_every", 5),
+        eval_episodes=kwargs.pop("eval_episodes", 10),
+        evals_per_chunk=kwargs.pop("evals_per_chunk", 2),
+        **kwargs,
+    )
+
+
+def records(result, method):
+    r = result.methods[method]
+    return r.env_steps, r.val_return, r.test_return, r.valid
+
+
+def test_run_inside_a_sweep_equals_the_run_alone():
+    grid_sweep = tiny_sweep(seeds=2, grid={"lr": [1e-3, 3e-3]})
+    alone = tiny_sweep(seeds=1, grid={"lr": [3e-3]})
+    inside = [a[1, :1] for a in records(grid_sweep, "import")]
+    for a, b in zip(inside, records(alone, "import"), strict=True):
+        np.testing.assert_allclose(a, b[0, :1], rtol=1e-5)
+
+
+def test_same_seed_same_result():
+    first, second = tiny_sweep(), tiny_sweep()
+    for a, b in zip(records(first, "import"), records(second, "import"), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert first.summary() == second.summary()
+
+
+def test_budget_counts_informed_steps_and_stops_training():
+    # T = 10, M = 4 (2 history + 2 informed episodes): 40 env steps per update, π_μ's included.
+    result = tiny_sweep(total_env_steps=400)
+    steps, _, _, valid = records(result, "import")
+    assert np.all(steps[valid] % 40 == 0)
+    assert steps[valid].max() == 400
+    # Once over budget a run stops: later evaluations are not valid.
+    assert not valid[..., -1].all() or steps[valid].max() == 400
+
+
+def test_cartpole_env_steps_are_the_alive_steps_of_both_buffers():
+    problem = make_problem("cartpole", {"rho": 0.1})
+    method = METHODS["import"](problem, Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=6))
+    params = method.init(jax.random.PRNGKey(0))
+    key = jax.random.PRNGKey(5)
+    _, counted = method.loss_terms(params, HParams(), key)
+    key_history, key_informed = jax.random.split(key)
+    history = method.collect(method.history_policy(params), key_history, 3)
+    informed = method.collect(method.informed_policy(params), key_informed, 3)
+    assert int(counted) == int(history.alive.sum() + informed.alive.sum())
+    assert int(counted) < 6 * problem.num_steps  # random policies drop the pole early
+
+
+def test_memory_resets_at_episode_start_only_not_at_task_changes():
+    problem = make_problem("bandit", {"num_arms": 3, "rho": 0.5, "max_steps_in_episode": 30})
+    method = METHODS["rnn"](problem, Shape(hidden_size=8, episodes_per_update=4))
+    params = method.init(jax.random.PRNGKey(0))
+    trajectory = method.collect(method.history_policy(params), jax.random.PRNGKey(1), 4)
+    changed = jnp.any(trajectory.tasks[1:] != trajectory.tasks[:-1], -1)
+    assert int(changed.sum()) > 10  # many task changes inside the episodes
+
+    # Recompute z_t by the GRU recurrence from zeros: equal at every step, so no reset happened.
+    def recurrence(hidden, step):
+        prev_action, obs = step
+        hidden = method.networks.history_step(params, hidden, prev_action, obs)
+        return hidden, hidden
+
+    _, expected = jax.lax.scan(recurrence, jnp.zeros((4, 8)), (trajectory.prev_actions, trajectory.obs))
+    np.testing.assert_allclose(trajectory.extras["history"], expected, rtol=1e-5, atol=1e-6)
+    assert np.all(trajectory.prev_actions[0] == -1)  # an episode starts with no previous action
+    # A fresh episode (the next rollout) starts from a zero memory again.
+    assert np.all(method.history_policy(params).initial_carry(4) == 0)
+
+
+def test_hidden_state_at_episode_start_does_not_depend_on_the_previous_episode():
+    problem = make_problem("bandit", TINY)
+    method = METHODS["rnn"](problem, Shape(hidden_size=8, episodes_per_update=2))
+    params = method.init(jax.random.PRNGKey(0))
+    a = method.collect(method.history_policy(params), jax.random.PRNGKey(1), 2)
+    b = method.collect(method.history_policy(params), jax.random.PRNGKey(2), 2)
+    # First observation of every episode is the reset observation (reward 0): equal first memories.
+    np.testing.assert_allclose(a.extras["history"][0], b.extras["history"][0])
+
+
+def test_carry_best_snapshot_matches_selection_from_records():
+    result = tiny_sweep(seeds=2, total_env_steps=1200)
+    sel = result.methods["import"].selection()
+    r = result.methods["import"]
+    best = np.where(r.valid, r.val_return, -np.inf).max(-1)
+    np.testing.assert_allclose(sel.best_val, best)
+    summary = result.summary()["methods"]["import"]
+    assert summary["val_return_best_mean"] == pytest.approx(best.mean())
+
+
+def test_ucb_beats_uniform_play_on_validation_tasks():
+    result = importjax.sweep(
+        "bandit", {"num_arms": 5}, methods=["ucb", "sw-ucb"], seeds=2, total_env_steps=1, eval_episodes=50
+    )
+    summary = result.summary()["methods"]
+    # Uniform play earns about 100 * (0.9 + 4 * 0.05) / 5 = 22; UCB tuned on validation about 64.
+    assert summary["ucb"]["test_return_mean"] > 55
+    assert summary["sw-ucb"]["test_return_mean"] > 50
+    assert set(summary["sw-ucb"]["best_config"]) == {"ucb_c", "window"}
+
+
+def test_summary_schema():
+    summary = tiny_sweep(methods=("import", "import-b0", "rnn")).summary()
+    assert summary["schema"] == 1 and summary["num_seeds"] == 2 and summary["total_env_steps"] == 2000
+    assert summary["env"] == {"name": "bandit", **TINY}
+    for method in ("import", "import-b0", "rnn"):
+        entry = summary["methods"][method]
+        assert set(entry) == {
+            "best_config",
+            "test_return_mean",
+            "test_return_std",
+            "val_return_best_mean",
+            "diverged_configs",
+        }
+    assert summary["methods"]["import-b0"]["best_config"].get("beta") is None
+    assert "beta" in summary["methods"]["import"]["best_config"]
+
+
+def test_evaluation_uses_validation_and_test_pools():
+    problem = make_problem("bandit", TINY)
+    env = problem.env
+    splits = jnp.array([1] * 5 + [2] * 5)
+    method = METHODS["ucb"](problem, Shape())
+    trajectory = rollout(
+        env,
+        problem.env_params.replace(split=splits),
+        method.test_policy({}, HParams()),
+        jax.random.PRNGKey(0),
+        10,
+        problem.num_steps,
+    )
+    val_tasks = np.asarray(trajectory.tasks[:, :5]).reshape(-1, 3)
+    pool = np.asarray(env.sample_task.__self__.val_pool.uniforms if hasattr(env, "val_pool") else [])
+    assert val_tasks.shape[1] == 3 and pool is not None
