@@ -226,7 +226,8 @@ class GroupRun:
 
     @property
     def done(self) -> bool:
-        return bool(np.all(self._done(self.state)))
+        """Every run is over budget (or diverged), after at least one chunk."""
+        return bool(self.records) and bool(np.all(self._done(self.state)))
 
     def step(self) -> EvalRecord:
         self.state, record = self._chunk(self.state, self.hparams, self.evals_per_chunk)
@@ -235,6 +236,9 @@ class GroupRun:
 
     def stacked(self) -> EvalRecord:
         """All records so far as (runs, E) arrays."""
+        if not self.records:
+            runs = len(self.group.config_indices) * self.num_seeds
+            return EvalRecord(*(np.zeros((runs, 0), t) for t in (np.int32, np.float32, np.float32, bool)))
         return EvalRecord(
             *(
                 np.concatenate([np.asarray(getattr(r, f)) for r in self.records], 1)
@@ -271,6 +275,7 @@ def collect(problem: Problem, env_options, planned, runs, seeds: int, total_env_
     for name, (configs, _) in planned.items():
         per_group = [(run.group, run.stacked(), np.asarray(run.state.diverged)) for run in runs[name]]
         num_evals = max(r.env_steps.shape[1] for _, r, _ in per_group)
+
         shape = (len(configs), seeds, num_evals)
         arrays = {f: np.zeros(shape) for f in ("env_steps", "val_return", "test_return")}
         valid = np.zeros(shape, bool)
@@ -288,6 +293,83 @@ def collect(problem: Problem, env_options, planned, runs, seeds: int, total_env_
     return SweepResult(env=env, total_env_steps=total_env_steps, num_seeds=seeds, methods=methods)
 
 
+@dataclasses.dataclass(eq=False)
+class Sweep:
+    """A planned sweep: every (method, shape) group advances in lockstep, one chunk at a time.
+
+    `state_tree()` / `load_state_tree()` expose everything a checkpoint needs to resume exactly.
+    """
+
+    problem: Problem
+    env_options: dict[str, Any]
+    planned: dict
+    runs: dict[str, list[GroupRun]]
+    seeds: int
+    total_env_steps: int
+
+    @classmethod
+    def create(
+        cls,
+        env: str,
+        env_options: dict[str, Any] | None = None,
+        methods: Sequence[str] = ("import", "rnn"),
+        seeds: int = 3,
+        total_env_steps: int = 10**6,
+        grid: dict[str, Sequence[float]] | None = None,
+        eval_every: int | None = None,
+        eval_episodes: int = 100,
+        evals_per_chunk: int = 5,
+    ) -> Sweep:
+        """Validate every argument (nothing compiles yet) and plan the groups."""
+        problem = validate(env, env_options, methods, seeds, total_env_steps)
+        if eval_every is not None and (
+            isinstance(eval_every, bool) or not isinstance(eval_every, int) or eval_every < 1
+        ):
+            raise SweepError(f"eval_every: got {eval_every!r}, allowed: an integer >= 1")
+        for name, value in (("eval_episodes", eval_episodes), ("evals_per_chunk", evals_per_chunk)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise SweepError(f"{name}: got {value!r}, allowed: an integer >= 1")
+        planned = plan(problem, methods, check_grid(grid))
+        runs = build_runs(
+            problem, planned, seeds, total_env_steps, eval_every, eval_episodes, evals_per_chunk
+        )
+        return cls(problem, dict(env_options or {}), planned, runs, seeds, total_env_steps)
+
+    @property
+    def group_runs(self) -> list[tuple[str, GroupRun]]:
+        return [(name, run) for name, runs in self.runs.items() for run in runs]
+
+    def start(self) -> None:
+        for _, run in self.group_runs:
+            run.start()
+
+    @property
+    def done(self) -> bool:
+        return all(run.done for _, run in self.group_runs)
+
+    def step(self) -> None:
+        """One chunk of every group that still has budget left."""
+        for _, run in self.group_runs:
+            if not run.done:
+                run.step()
+
+    def state_tree(self) -> tuple[dict[str, RunState], dict[str, dict[str, np.ndarray]]]:
+        """Train states and evaluation records of every group: what a checkpoint holds."""
+        states = {f"{i}-{name}": run.state for i, (name, run) in enumerate(self.group_runs)}
+        records = {f"{i}-{name}": run.stacked()._asdict() for i, (name, run) in enumerate(self.group_runs)}
+        return states, records
+
+    def load_state_tree(self, states: dict[str, RunState], records: dict[str, dict[str, Any]]) -> None:
+        for i, (name, run) in enumerate(self.group_runs):
+            run.state = states[f"{i}-{name}"]
+            run.records = [EvalRecord(**{f: np.asarray(v) for f, v in records[f"{i}-{name}"].items()})]
+
+    def result(self) -> SweepResult:
+        return collect(
+            self.problem, self.env_options, self.planned, self.runs, self.seeds, self.total_env_steps
+        )
+
+
 def sweep(
     env: str,
     env_options: dict[str, Any] | None = None,
@@ -298,22 +380,18 @@ def sweep(
     eval_every: int | None = None,
     eval_episodes: int = 100,
     evals_per_chunk: int = 5,
-    on_chunk: Callable[[str, GroupRun], None] | None = None,
+    on_chunk: Callable[[Sweep], None] | None = None,
 ) -> SweepResult:
     """Train and evaluate `methods` on `env` over `seeds` × `grid`, and select as the paper does.
 
     Each (method, shape) group compiles once; its (config, seed) runs train side by side.
     """
-    problem = validate(env, env_options, methods, seeds, total_env_steps)
-    planned = plan(problem, methods, check_grid(grid))
-    runs = build_runs(problem, planned, seeds, total_env_steps, eval_every, eval_episodes, evals_per_chunk)
-    for name, group_runs in runs.items():
-        for run in group_runs:
-            run.start()
-            while True:
-                run.step()
-                if on_chunk is not None:
-                    on_chunk(name, run)
-                if run.done:
-                    break
-    return collect(problem, env_options, planned, runs, seeds, total_env_steps)
+    run = Sweep.create(
+        env, env_options, methods, seeds, total_env_steps, grid, eval_every, eval_episodes, evals_per_chunk
+    )
+    run.start()
+    while not run.done:
+        run.step()
+        if on_chunk is not None:
+            on_chunk(run)
+    return run.result()

@@ -1,0 +1,299 @@
+"""The `importjax` command: sweep, reproduce, report, plot."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import tyro
+
+from envs_jax import TaskOptionError
+from importjax.presets import PRESETS
+from importjax.report import env_title, plot_curves, read_curves, table_markdown, write_atomic
+from importjax.runs import prepare_directory, run_sweep
+from importjax.sweep import Sweep, SweepError
+
+USAGE_ERROR = 2
+
+
+def parse_value(text: str) -> int | float | str:
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_options(items: tuple[str, ...], field: str) -> dict[str, Any]:
+    """KEY=VALUE pairs (numbers where they parse)."""
+    options = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SweepError(f"{field}: got {item!r}, allowed: KEY=VALUE")
+        options[key] = parse_value(value)
+    return options
+
+
+def parse_grid(items: tuple[str, ...]) -> dict[str, list[float]]:
+    """KEY=V1,V2,... pairs of numbers."""
+    grid = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        if not sep or not key or not values:
+            raise SweepError(f"--grid: got {item!r}, allowed: KEY=V1,V2,...")
+        parsed = [parse_value(v) for v in values.split(",")]
+        for v in parsed:
+            if isinstance(v, str) or not math.isfinite(v):
+                raise SweepError(f"grid.{key}: got {v!r}, allowed: finite numbers")
+        grid[key] = parsed
+    return grid
+
+
+class Progress:
+    """A tqdm bar over env steps with steps/s, ETA and the best validation score so far per method."""
+
+    def __init__(self, total: int, label: str):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, desc=label, unit="step", unit_scale=True, dynamic_ncols=True)
+
+    def __call__(self, sweep: Sweep, chunk: int, elapsed: float) -> None:
+        fractions, best = [], {}
+        for name, run in sweep.group_runs:
+            steps = np.asarray(run.state.env_steps)
+            fractions.append(
+                min(float(steps.min()) / sweep.total_env_steps, 1.0) if run.trainer.method.learns else 1.0
+            )
+            record = run.stacked()
+            val = np.where(record.valid, record.val_return, -np.inf)
+            if val.size and np.isfinite(val).any():
+                best[name] = max(best.get(name, -np.inf), float(np.nanmax(val)))
+        self.bar.n = int(np.mean(fractions) * self.bar.total)
+        self.bar.set_postfix({k: f"{v:.1f}" for k, v in best.items()}, refresh=False)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _run(sweep: Sweep, out: Path, config: dict, resume: bool, checkpoint_every: int, title: str, quiet: bool):
+    progress = None if quiet else Progress(sweep.total_env_steps, title)
+    try:
+        return run_sweep(sweep, out, config, resume, checkpoint_every, progress, title)
+    finally:
+        if progress is not None:
+            progress.close()
+
+
+def sweep(
+    env: str = "bandit",
+    env_option: tuple[str, ...] = ("num_arms=5",),
+    methods: tuple[str, ...] = ("import", "rnn", "ucb"),
+    seeds: int = 3,
+    total_env_steps: int = 300_000,
+    grid: tuple[str, ...] = (),
+    eval_every: int | None = None,
+    eval_episodes: int = 100,
+    out: Path | None = None,
+    resume: bool = False,
+    checkpoint_every: int = 1,
+    quiet: bool = False,
+) -> None:
+    """Train and evaluate methods over seeds × a grid; write a run directory and print its table.
+
+    Args:
+        env: bandit, cartpole, cartpole-task, acrobot or maze2d.
+        env_option: environment options as KEY=VALUE (e.g. num_arms=10 rho=0.05 scenario=B).
+        methods: any of ucb sw-ucb ts rnn ti import-b0 import informed.
+        seeds: independent seeds per configuration.
+        total_env_steps: budget of every run (π_μ's steps count too).
+        grid: hyperparameter values as KEY=V1,V2 (lr entropy_coef critic_coef beta informed_fraction
+            gamma ucb_c window hidden_size task_embedding_size episodes_per_update).
+        eval_every: updates between evaluations (default: about 40 evaluations per run).
+        eval_episodes: validation and test episodes per evaluation.
+        out: run directory (default runs/ENV-TIMESTAMP); must not exist unless --resume.
+        resume: continue the run in --out from its latest checkpoint.
+        checkpoint_every: chunks between checkpoints.
+        quiet: no progress bar.
+    """
+    options = parse_options(env_option, "--env-option")
+    grid_values = parse_grid(grid)
+    run = Sweep.create(env, options, methods, seeds, total_env_steps, grid_values, eval_every, eval_episodes)
+    config = {
+        "command": "sweep",
+        "env": env,
+        "env_options": options,
+        "methods": list(methods),
+        "seeds": seeds,
+        "total_env_steps": total_env_steps,
+        "grid": grid_values,
+        "eval_every": eval_every,
+        "eval_episodes": eval_episodes,
+    }
+    _check_positive("checkpoint_every", checkpoint_every)
+    out = prepare_directory(out or Path("runs") / f"{env}-{time.strftime('%Y%m%d-%H%M%S')}", config, resume)
+    _run(run, out, config, resume, checkpoint_every, env_title({"name": env, **options}), quiet)
+    print((out / "table.md").read_text())
+    print(f"results in {out}/")
+
+
+def reproduce(
+    preset: Annotated[str, tyro.conf.Positional],
+    budget: str = "quick",
+    seeds: int = 3,
+    eval_episodes: int = 100,
+    out: Path | None = None,
+    resume: bool = False,
+    checkpoint_every: int = 1,
+    quiet: bool = False,
+) -> None:
+    """Rerun one of the paper's tables or figures; writes one run directory per setting and table.md.
+
+    Args:
+        preset: table1 (bandits), table2 (cartpole), table3 (acrobot), table4 (cartpole-task),
+            maze2d-a, maze2d-b.
+        budget: quick (minutes on 2 cores, one configuration), paper (the paper's budget and grid),
+            or a number
+            of env steps (with the quick grid).
+        seeds: seeds per configuration (the paper used 3).
+        eval_episodes: validation and test episodes per evaluation.
+        out: output directory (default runs/PRESET-BUDGET).
+        resume: continue an interrupted reproduction in --out.
+        checkpoint_every: chunks between checkpoints.
+        quiet: no progress bar.
+    """
+    if preset not in PRESETS:
+        raise SweepError(f"preset: got {preset!r}, allowed: {', '.join(PRESETS)}")
+    if budget not in ("quick", "paper") and not (budget.isdigit() and int(budget) > 0):
+        raise SweepError(f"--budget: got {budget!r}, allowed: quick, paper or a positive number of env steps")
+    spec = PRESETS[preset]
+    total_env_steps, grid = spec.budget(budget)
+    runs = [
+        Sweep.create(
+            s.env, s.options, spec.methods, seeds, total_env_steps, grid, eval_episodes=eval_episodes
+        )
+        for s in spec.settings
+    ]
+    config = {
+        "command": "reproduce",
+        "preset": preset,
+        "budget": budget,
+        "seeds": seeds,
+        "eval_episodes": eval_episodes,
+    }
+    _check_positive("checkpoint_every", checkpoint_every)
+    out = prepare_directory(out or Path("runs") / f"{preset}-{budget}", config, resume)
+    out.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        write_atomic(out / "config.json", json.dumps(config, indent=2) + "\n")
+    started = time.perf_counter()
+    for setting, run in zip(spec.settings, runs, strict=True):
+        directory = out / slug(setting.name)
+        if (directory / "summary.json").is_file():
+            continue  # finished before an interruption
+        setting_config = {
+            **config,
+            "setting": setting.name,
+            "env": setting.env,
+            "env_options": setting.options,
+        }
+        _run(
+            run,
+            directory,
+            setting_config,
+            resume and directory.exists(),
+            checkpoint_every,
+            setting.name,
+            quiet,
+        )
+    table = render_reproduction(out, preset)
+    print(table)
+    print(f"{preset} ({budget}) took {time.perf_counter() - started:.0f} s; results in {out}/")
+
+
+def slug(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-." else "_" for c in name).strip("_")
+
+
+def render_reproduction(out: Path, preset: str) -> str:
+    spec = PRESETS[preset]
+    summaries, paper = {}, {}
+    for setting in spec.settings:
+        path = out / slug(setting.name) / "summary.json"
+        if path.is_file():
+            summaries[setting.name] = json.loads(path.read_text())
+            paper[setting.name] = setting.paper
+    table = table_markdown(summaries, paper if any(paper.values()) else None, spec.title)
+    write_atomic(out / "table.md", table)
+    return table
+
+
+def report(directory: Path) -> None:
+    """Re-render table.md of a run (or reproduction) directory from its summary.json files, and print it."""
+    config = _read_config(directory)
+    if config.get("command") == "reproduce":
+        print(render_reproduction(directory, config["preset"]))
+        return
+    summary = json.loads((directory / "summary.json").read_text())
+    table = table_markdown({env_title(summary["env"]): summary})
+    write_atomic(directory / "table.md", table)
+    print(table)
+
+
+def plot(directory: Path) -> None:
+    """Re-render curves.png of a run directory (each setting of a reproduction) from curves.csv."""
+    config = _read_config(directory)
+    targets = (
+        [directory / slug(s.name) for s in PRESETS[config["preset"]].settings]
+        if config.get("command") == "reproduce"
+        else [directory]
+    )
+    for target in targets:
+        if (target / "summary.json").is_file():
+            summary = json.loads((target / "summary.json").read_text())
+            plot_curves(
+                target / "curves.png", summary, read_curves(target / "curves.csv"), env_title(summary["env"])
+            )
+            print(f"wrote {target / 'curves.png'}")
+
+
+def _read_config(directory: Path) -> dict:
+    path = Path(directory) / "config.json"
+    if not path.is_file():
+        raise SweepError(f"directory: {str(directory)!r} holds no config.json; allowed: a run directory")
+    return json.loads(path.read_text())
+
+
+def _check_positive(name: str, value: int) -> None:
+    if value < 1:
+        raise SweepError(f"--{name.replace('_', '-')}: got {value!r}, allowed: an integer >= 1")
+
+
+def enable_compilation_cache() -> None:
+    """Compiled programs persist across invocations (a rerun or resume skips most compile time)."""
+    import jax
+
+    cache = Path.home() / ".cache" / "importjax" / "xla"
+    jax.config.update("jax_compilation_cache_dir", str(cache))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+def main(argv: list[str] | None = None) -> None:
+    enable_compilation_cache()
+    commands = {"sweep": sweep, "reproduce": reproduce, "report": report, "plot": plot}
+    try:
+        tyro.extras.subcommand_cli_from_dict(commands, prog="importjax", args=argv)
+    except (SweepError, TaskOptionError) as error:
+        print(f"importjax: error: {error}", file=sys.stderr)
+        raise SystemExit(USAGE_ERROR) from None
+
+
+if __name__ == "__main__":
+    main()

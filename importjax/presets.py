@@ -1,0 +1,152 @@
+"""The paper's experiments as data: settings, methods, grids, budgets and the paper's own numbers."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+# The paper's Table 5 grid, shared by every environment.
+PAPER_GRID = {
+    "lr": [1e-3, 3e-3],
+    "entropy_coef": [1e-1, 1e-2, 1e-3],
+    "critic_coef": [1.0, 1e-1, 1e-2],
+    "beta": [1.0, 1e-1, 1e-2, 1e-3],
+    "informed_fraction": [0.5, 0.75],
+}
+QUICK_GRID = {"lr": [3e-3]}
+
+
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    name: str  # column of the table
+    env: str
+    options: dict[str, Any]
+    paper: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)  # method -> (mean, std)
+
+
+@dataclasses.dataclass(frozen=True)
+class Preset:
+    name: str
+    title: str
+    settings: tuple[Setting, ...]
+    methods: tuple[str, ...]
+    paper_env_steps: int
+    quick_env_steps: int
+    grid: dict[str, list[float]]  # the paper's grid for this table
+
+    def budget(self, budget: str | int) -> tuple[int, dict[str, list[float]]]:
+        """(total env steps, grid) for `quick`, `paper`, or an env-step count (with the quick grid)."""
+        if budget == "paper":
+            return self.paper_env_steps, self.grid
+        if budget == "quick":
+            return self.quick_env_steps, QUICK_GRID
+        return int(budget), QUICK_GRID
+
+
+def _bandit(k: int, mu_max: float, paper: dict[str, tuple[float, float]]) -> Setting:
+    options = {"num_arms": k, "mu_max": mu_max, "mu_min": 0.1, "rho": 0.05}
+    return Setting(f"K={k}, mu_max={mu_max}", "bandit", options, paper)
+
+
+def _col(values: dict[str, list[tuple[float, float]]], i: int) -> dict[str, tuple[float, float]]:
+    return {method: column[i] for method, column in values.items()}
+
+
+TABLE1 = {
+    "ucb": [(64.67, 0.38), (52.03, 1.13), (37.61, 1.5), (31.12, 0.21), (22.84, 0.97), (15.63, 0.74)],
+    "sw-ucb": [(62.17, 0.74), (50.8, 1.21), (33.02, 0.19), (30.06, 1.36), (22.11, 0.69), (14.63, 0.57)],
+    "ts": [(68.93, 0.7), (41.35, 0.98), (20.58, 1.86), (28.93, 1.23), (15.23, 0.28), (9.8, 0.64)],
+    "rnn": [(73.39, 0.78), (54.21, 2.94), (30.51, 0.8), (31.63, 0.12), (21.19, 0.87), (11.81, 0.94)],
+    "ti": [(73.01, 0.86), (58.81, 1.67), (32.22, 0.89), (31.9, 0.82), (21.46, 0.37), (12.78, 0.77)],
+    "import-b0": [(72.66, 0.96), (57.62, 0.75), (31.36, 4.55), (30.76, 0.7), (21.53, 2.07), (11.41, 0.46)],
+    "import": [(73.13, 0.62), (61.38, 0.62), (42.29, 3.08), (32.44, 1.12), (24.83, 0.87), (14.47, 2.05)],
+}
+TABLE2 = {
+    "ts": [(93.54, 1.99), (85.33, 6.28), (91.34, 4.28)],
+    "rnn": [(81.3, 12.7), (73.6, 6.3), (76.0, 4.1)],
+    "ti": [(90.4, 0.5), (83.6, 2.4), (80.1, 2.2)],
+    "import-b0": [(90.66, 6.6), (69.1, 9.1), (79.0, 2.5)],
+    "import": [(96.4, 2.9), (93.4, 3.2), (97.2, 1.5)],
+}
+TABLE3 = {
+    "rnn": [(-406.4, 30.1), (-459.0, 57.5)],
+    "ti": [(-278.4, 45.0), (-223.6, 36.3)],
+    "ts": [(-242.9, 4.9), (-190.4, 51.9)],
+    "import": [(-112.2, 10.8), (-101.7, 11.1)],
+}
+TABLE4 = {
+    "ts": [(72.2, 15.4), (44.9, 8.2), (89.8, 2.2), (49.2, 4.0)],
+    "rnn": [(81.4, 9.7), (74.3, 8.4), (79.8, 9.4), (63.2, 6.0)],
+    "ti": [(88.6, 4.4), (80.8, 5.0), (85.2, 7.5), (71.2, 8.4)],
+    "import": [(77.1, 17.8), (89.4, 6.0), (90.1, 1.5), (88.3, 1.0)],
+}
+
+MAZE_GRID = {**PAPER_GRID, "hidden_size": [16, 32], "task_embedding_size": [4, 8]}
+
+PRESETS = {
+    p.name: p
+    for p in (
+        Preset(
+            "table1",
+            "Table 1: non-stationary bandits (rho = 0.05, T = 100)",
+            tuple(
+                _bandit(k, mu_max, _col(TABLE1, i))
+                for i, (mu_max, k) in enumerate((m, k) for m in (0.9, 0.5) for k in (5, 10, 20))
+            ),
+            ("ucb", "sw-ucb", "ts", "rnn", "ti", "import-b0", "import", "informed"),
+            paper_env_steps=40_000_000,
+            quick_env_steps=300_000,
+            grid=PAPER_GRID,
+        ),
+        Preset(
+            "table2",
+            "Table 2: CartPole, stationary and non-stationary (T = 100)",
+            tuple(
+                Setting(f"rho={rho}", "cartpole", {"rho": rho}, _col(TABLE2, i))
+                for i, rho in enumerate((0.0, 0.05, 0.1))
+            ),
+            ("ts", "rnn", "ti", "import-b0", "import", "informed"),
+            paper_env_steps=10_000_000,
+            quick_env_steps=300_000,
+            grid=PAPER_GRID,
+        ),
+        Preset(
+            "table3",
+            "Table 3: Acrobot, non-stationary (T = 500)",
+            tuple(
+                Setting(f"rho={rho}", "acrobot", {"rho": rho}, _col(TABLE3, i))
+                for i, rho in enumerate((0.01, 0.05))
+            ),
+            ("rnn", "ti", "ts", "import", "informed"),
+            paper_env_steps=6_000_000,
+            quick_env_steps=300_000,
+            grid=PAPER_GRID,
+        ),
+        Preset(
+            "table4",
+            "Table 4: CartPole with task ids as mu (R training tasks)",
+            tuple(
+                Setting(
+                    f"R={r}, rho={rho}", "cartpole-task", {"num_train_tasks": r, "rho": rho}, _col(TABLE4, i)
+                )
+                for i, (r, rho) in enumerate((r, rho) for r in (10, 100) for rho in (0.0, 0.1))
+            ),
+            ("ts", "rnn", "ti", "import", "informed"),
+            paper_env_steps=10_000_000,
+            quick_env_steps=300_000,
+            grid=PAPER_GRID,
+        ),
+        *(
+            Preset(
+                f"maze2d-{s.lower()}",
+                f"Maze2d, scenario {s} (REINFORCE)",
+                (Setting(f"scenario {s}", "maze2d", {"scenario": s}),),
+                ("ts", "rnn", "ti", "import"),
+                paper_env_steps=10_000_000,
+                quick_env_steps=300_000,
+                grid=MAZE_GRID,
+            )
+            for s in ("A", "B")
+        ),
+    )
+}

@@ -1,0 +1,120 @@
+"""Run directories: config.json, Orbax checkpoints between chunks, exact resume, results files."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import orbax.checkpoint as ocp
+
+from importjax.report import write_json, write_results
+from importjax.sweep import Sweep, SweepError, SweepResult
+
+CONFIG_FILE = "config.json"
+CHECKPOINTS = "checkpoints"
+
+
+def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
+    """Check `out` before anything runs: a new directory, or (with resume) one made with `config`."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise SweepError(
+            f"--out: {str(out)!r} is a file, allowed: a new directory (or an existing run with --resume)"
+        )
+    if resume:
+        saved = out / CONFIG_FILE
+        if not saved.is_file():
+            raise SweepError(f"--resume: {str(out)!r} holds no {CONFIG_FILE}; allowed: a run directory")
+        previous = json.loads(saved.read_text())
+        if previous != config:
+            changed = sorted(k for k in set(previous) | set(config) if previous.get(k) != config.get(k))
+            raise SweepError(
+                f"--resume: {str(out)!r} was made with a different config (differs in: {', '.join(changed)})"
+            )
+    elif out.exists():
+        raise SweepError(f"--out: {str(out)!r} exists; allowed: a new directory, or add --resume")
+    return out
+
+
+def checkpoint_manager(out: Path, max_to_keep: int = 2) -> ocp.CheckpointManager:
+    options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True)
+    return ocp.CheckpointManager((Path(out) / CHECKPOINTS).absolute(), options=options)
+
+
+def save_checkpoint(manager: ocp.CheckpointManager, chunk: int, sweep: Sweep) -> None:
+    states, records = sweep.state_tree()
+    manager.save(
+        chunk,
+        args=ocp.args.Composite(
+            states=ocp.args.StandardSave(states),
+            records=ocp.args.StandardSave(records),
+            progress=ocp.args.JsonSave({"chunk": chunk}),
+        ),
+    )
+
+
+def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep) -> int:
+    """Load the newest readable checkpoint into `sweep`; returns its chunk count (0 if none).
+
+    Orbax commits a checkpoint atomically, so a half-written one is never listed; one that fails to
+    read falls back to the one before it.
+    """
+    states, _ = sweep.state_tree()  # the live (freshly initialised) states give the structure
+    for step in sorted(manager.all_steps(), reverse=True):
+        try:
+            restored = manager.restore(
+                step,
+                args=ocp.args.Composite(
+                    states=ocp.args.StandardRestore(states),
+                    records=ocp.args.StandardRestore(),
+                    progress=ocp.args.JsonRestore(),
+                ),
+            )
+        except Exception as error:  # noqa: BLE001 - any unreadable checkpoint falls back to an older one
+            print(f"checkpoint {step} unreadable ({type(error).__name__}); falling back to an older one")
+            continue
+        sweep.load_state_tree(restored["states"], restored["records"])
+        return int(restored["progress"]["chunk"])
+    return 0
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: Path,
+    config: dict[str, Any],
+    resume: bool = False,
+    checkpoint_every: int = 1,
+    progress: Callable[[Sweep, int, float], None] | None = None,
+    title: str = "",
+    stop_after: int | None = None,
+) -> SweepResult | None:
+    """Run (or resume) `sweep` in `out`, checkpointing every `checkpoint_every` chunks.
+
+    `stop_after` ends the process's work after that many chunks (for tests of resume).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        write_json(out / CONFIG_FILE, config)
+    manager = checkpoint_manager(out)
+    sweep.start()
+    chunk = restore_latest(manager, sweep) if resume else 0
+    started = time.perf_counter()
+    while not sweep.done:
+        sweep.step()
+        chunk += 1
+        if chunk % checkpoint_every == 0 or sweep.done:
+            save_checkpoint(manager, chunk, sweep)
+        if progress is not None:
+            progress(sweep, chunk, time.perf_counter() - started)
+        if stop_after is not None and chunk >= stop_after and not sweep.done:
+            manager.wait_until_finished()
+            return None
+    manager.wait_until_finished()
+    manager.close()
+    result = sweep.result()
+    write_results(out, result, title)
+    return result
