@@ -94,13 +94,14 @@ def _run(sweep: Sweep, out: Path, config: dict, resume: bool, checkpoint_every: 
 
 def sweep(
     env: str = "bandit",
-    env_option: tuple[str, ...] = ("num_arms=5",),
+    env_option: tuple[str, ...] = (),
     methods: tuple[str, ...] = ("import", "rnn", "ucb"),
     seeds: int = 3,
     total_env_steps: int = 300_000,
     grid: tuple[str, ...] = (),
     eval_every: int | None = None,
     eval_episodes: int = 100,
+    evals_per_chunk: int = 5,
     out: Path | None = None,
     resume: bool = False,
     checkpoint_every: int = 1,
@@ -118,6 +119,7 @@ def sweep(
             gamma ucb_c window hidden_size task_embedding_size episodes_per_update).
         eval_every: updates between evaluations (default: about 40 evaluations per run).
         eval_episodes: validation and test episodes per evaluation.
+        evals_per_chunk: evaluation periods per compiled chunk (progress and checkpoints come between chunks).
         out: run directory (default runs/ENV-TIMESTAMP); must not exist unless --resume.
         resume: continue the run in --out from its latest checkpoint.
         checkpoint_every: chunks between checkpoints.
@@ -125,7 +127,9 @@ def sweep(
     """
     options = parse_options(env_option, "--env-option")
     grid_values = parse_grid(grid)
-    run = Sweep.create(env, options, methods, seeds, total_env_steps, grid_values, eval_every, eval_episodes)
+    run = Sweep.create(
+        env, options, methods, seeds, total_env_steps, grid_values, eval_every, eval_episodes, evals_per_chunk
+    )
     config = {
         "command": "sweep",
         "env": env,
@@ -136,6 +140,7 @@ def sweep(
         "grid": grid_values,
         "eval_every": eval_every,
         "eval_episodes": eval_episodes,
+        "evals_per_chunk": evals_per_chunk,
     }
     _check_positive("checkpoint_every", checkpoint_every)
     out = prepare_directory(out or Path("runs") / f"{env}-{time.strftime('%Y%m%d-%H%M%S')}", config, resume)
@@ -187,6 +192,7 @@ def reproduce(
         "budget": budget,
         "seeds": seeds,
         "eval_episodes": eval_episodes,
+        "evals_per_chunk": evals_per_chunk,
     }
     _check_positive("checkpoint_every", checkpoint_every)
     out = prepare_directory(out or Path("runs") / f"{preset}-{budget}", config, resume)
@@ -235,7 +241,7 @@ def render_reproduction(out: Path, preset: str) -> str:
     return table
 
 
-def report(directory: Path) -> None:
+def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
     """Re-render table.md of a run (or reproduction) directory from its summary.json files, and print it."""
     config = _read_config(directory)
     if config.get("command") == "reproduce":
@@ -247,7 +253,7 @@ def report(directory: Path) -> None:
     print(table)
 
 
-def plot(directory: Path) -> None:
+def plot(directory: Annotated[Path, tyro.conf.Positional]) -> None:
     """Re-render curves.png of a run directory (each setting of a reproduction) from curves.csv."""
     config = _read_config(directory)
     targets = (

@@ -56,6 +56,9 @@ class Problem:
 def make_problem(family: str, options: dict[str, Any] | None = None) -> Problem:
     """Build the train-split environment of `family` with `options` (see `envs_jax.make`)."""
     options = dict(options or {})
-    options.pop("split", None)
+    if "split" in options:
+        raise envs_jax.TaskOptionError(
+            "split: chosen by the protocol (train to learn, val and test to evaluate); allowed: leave it out"
+        )
     env, params = envs_jax.make(family, **options)
     return Problem(family=family, env=env, env_params=params, defaults=FAMILY_DEFAULTS[family])

@@ -1,0 +1,168 @@
+"""The CLI end to end: run directory contents, exact resume, and refusal of bad input."""
+
+import csv
+import json
+import shutil
+
+import matplotlib.image
+import orbax.checkpoint as ocp
+import pytest
+
+from importjax.cli import main
+from importjax.runs import run_sweep
+from importjax.sweep import Sweep
+
+ENV = ["--env-option", "num_arms=3", "max_steps_in_episode=10", "rho=0.2"]
+GRID = ["--grid", "episodes_per_update=4", "hidden_size=8", "task_embedding_size=4"]
+TINY = [
+    *ENV,
+    *GRID,
+    "--seeds",
+    "2",
+    "--eval-every",
+    "5",
+    "--eval-episodes",
+    "10",
+    "--evals-per-chunk",
+    "2",
+    "--quiet",
+]
+
+
+def run_cli(*args):
+    main(["sweep", "--methods", "import", "ucb", *TINY, *args])
+
+
+def test_sweep_writes_every_file_of_the_run_directory(tmp_path, capsys):
+    out = tmp_path / "run"
+    run_cli("--total-env-steps", "800", "--out", str(out))
+    assert "IMPORT(β>0)" in capsys.readouterr().out
+    assert {p.name for p in out.iterdir()} >= {
+        "config.json",
+        "curves.csv",
+        "summary.json",
+        "table.md",
+        "curves.png",
+        "checkpoints",
+    }
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["schema"] == 1 and summary["total_env_steps"] == 800 and summary["num_seeds"] == 2
+    assert set(summary["methods"]) == {"import", "ucb"}
+    for entry in summary["methods"].values():
+        assert set(entry) == {
+            "best_config",
+            "test_return_mean",
+            "test_return_std",
+            "val_return_best_mean",
+            "diverged_configs",
+        }
+    with open(out / "curves.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ["method", "config", "seed", "env_steps", "val_return", "test_return"]
+    assert {r["method"] for r in rows} == {"import", "ucb"}
+    image = matplotlib.image.imread(out / "curves.png")
+    assert image.ndim == 3 and image.shape[0] > 100
+    manager = ocp.CheckpointManager((out / "checkpoints").absolute())
+    restored = manager.restore(manager.latest_step())
+    assert "states" in restored and "records" in restored
+    assert "| IMPORT(β>0) |" in (out / "table.md").read_text()
+
+
+def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path):
+    full, stopped = tmp_path / "full", tmp_path / "stopped"
+    run_cli("--total-env-steps", "2000", "--out", str(full))
+    config = json.loads((full / "config.json").read_text())
+    kwargs = dict(
+        env="bandit",
+        env_options=config["env_options"],
+        methods=config["methods"],
+        seeds=2,
+        total_env_steps=2000,
+        grid=config["grid"],
+        eval_every=5,
+        eval_episodes=10,
+        evals_per_chunk=2,
+    )
+    assert run_sweep(Sweep.create(**kwargs), stopped, config, stop_after=1) is None
+    assert not (stopped / "summary.json").exists()
+    run_cli("--total-env-steps", "2000", "--out", str(stopped), "--resume")
+    for name in ("summary.json", "curves.csv", "table.md"):
+        assert (full / name).read_text() == (stopped / name).read_text()
+
+
+BAD_INPUT = [
+    (["--env", "pong"], "env"),
+    (["--methods", "foo"], "methods"),
+    (["--env", "cartpole", "--methods", "ucb"], "methods"),
+    (["--env-option", "rho=1.5"], "rho"),
+    (["--env-option", "num_arms=1"], "num_arms"),
+    (["--env-option", "mu_min=0.95"], "mu_min"),
+    (["--env-option", "bogus=1"], "bogus"),
+    (["--env-option", "split=test"], "split"),
+    (["--seeds", "0"], "seeds"),
+    (["--total-env-steps", "0"], "total_env_steps"),
+    (["--total-env-steps", "-5"], "total_env_steps"),
+    (["--grid", "learning_rate=1e-3"], "learning_rate"),
+    (["--grid", "lr=fast"], "grid.lr"),
+    (["--grid", "lr="], "--grid"),
+    (["--eval-every", "0"], "eval_every"),
+    (["--checkpoint-every", "0"], "checkpoint-every"),
+]
+
+
+@pytest.mark.parametrize(("args", "field"), BAD_INPUT)
+def test_bad_input_is_refused_before_anything_runs(tmp_path, capsys, args, field):
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", "--quiet", "--out", str(out), *args])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert field in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_existing_out_is_refused_and_left_intact(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "precious.txt").write_text("keep")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", "--quiet", "--out", str(out)])
+    assert exit_info.value.code == 2 and "--out" in capsys.readouterr().err
+    assert [p.name for p in out.iterdir()] == ["precious.txt"]
+    file = tmp_path / "file"
+    file.write_text("x")
+    with pytest.raises(SystemExit):
+        main(["sweep", "--quiet", "--out", str(file)])
+    assert "is a file" in capsys.readouterr().err and file.read_text() == "x"
+
+
+def test_resume_with_a_different_config_is_refused(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps({"command": "sweep", "seeds": 5}))
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", "--quiet", "--out", str(out), "--resume"])
+    assert exit_info.value.code == 2 and "different config" in capsys.readouterr().err
+    assert json.loads((out / "config.json").read_text()) == {"command": "sweep", "seeds": 5}
+
+
+def test_unknown_preset_and_budget(tmp_path, capsys):
+    for args, field in (
+        (["reproduce", "table9"], "preset"),
+        (["reproduce", "table1", "--budget", "huge"], "--budget"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            main([*args, "--out", str(tmp_path / "r"), "--quiet"])
+        assert exit_info.value.code == 2 and field in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+def test_report_and_plot_rerender(tmp_path, capsys):
+    out = tmp_path / "run"
+    run_cli("--total-env-steps", "800", "--out", str(out))
+    (out / "table.md").unlink()
+    (out / "curves.png").unlink()
+    main(["report", str(out)])
+    main(["plot", str(out)])
+    assert (out / "table.md").is_file() and (out / "curves.png").is_file()
+    shutil.rmtree(out)
