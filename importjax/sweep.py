@@ -54,6 +54,7 @@ class SweepResult:
     total_env_steps: int
     num_seeds: int
     methods: dict[str, MethodResult]
+    sweep: Sweep | None = dataclasses.field(default=None, repr=False)  # trained states, for analysis
 
     def summary(self) -> dict[str, Any]:
         """The `summary.json` document of DESIGN."""
@@ -365,9 +366,11 @@ class Sweep:
             run.records = [EvalRecord(**{f: np.asarray(v) for f, v in records[f"{i}-{name}"].items()})]
 
     def result(self) -> SweepResult:
-        return collect(
+        result = collect(
             self.problem, self.env_options, self.planned, self.runs, self.seeds, self.total_env_steps
         )
+        result.sweep = self
+        return result
 
 
 def sweep(
