@@ -23,7 +23,7 @@ from importjax.selection import select
 from importjax.train import EvalRecord, RunState, Trainer
 
 # UCB and SW-UCB are cheap, so without a grid they tune over these (validation tasks decide).
-DEFAULT_UCB_GRID = {"ucb_c": [0.05, 0.1, 0.2, 0.5, 1.0], "window": [10.0, 25.0, 50.0]}
+DEFAULT_UCB_GRID = {"ucb_c": [0.1, 0.2, 0.3, 0.5, 0.75, 1.0], "window": [10.0, 25.0, 50.0, 75.0]}
 TARGET_EVALS = 40  # evaluations over a run, by default
 SCHEMA_VERSION = 1
 

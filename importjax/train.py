@@ -101,7 +101,7 @@ class Trainer:
         updates, opt_state = make_optimizer(hparams.lr).update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
         active = (state.env_steps < state.env_step_budget) & ~state.diverged
-        finite = jnp.isfinite(loss) & jnp.isfinite(optax.global_norm(grads))
+        finite = jnp.isfinite(loss) & jnp.isfinite(optax.tree.norm(grads))
         keep = active & finite
         return state.replace(
             params=_select(keep, params, state.params),
