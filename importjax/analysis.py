@@ -46,8 +46,7 @@ def adaptation(result: SweepResult, method: str, horizon: int = 15, num_episodes
     problem, test_method = run.trainer.method.problem, run.trainer.method
     rates = []
     for row in range(first, first + run.num_seeds):
-        params = jax.tree.map(lambda x: x[row], run.state.best_params)
-        hparams = jax.tree.map(lambda x: x[row], run.hparams)
+        params, hparams = jax.tree.map(lambda x, row=row: x[row], (run.state.best_params, run.hparams))
         trajectory = jax.jit(
             lambda key, params=params, hparams=hparams: rollout(
                 problem.env,

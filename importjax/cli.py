@@ -192,7 +192,6 @@ def reproduce(
         "budget": budget,
         "seeds": seeds,
         "eval_episodes": eval_episodes,
-        "evals_per_chunk": evals_per_chunk,
     }
     _check_positive("checkpoint_every", checkpoint_every)
     out = prepare_directory(out or Path("runs") / f"{preset}-{budget}", config, resume)

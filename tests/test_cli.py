@@ -166,3 +166,26 @@ def test_report_and_plot_rerender(tmp_path, capsys):
     main(["plot", str(out)])
     assert (out / "table.md").is_file() and (out / "curves.png").is_file()
     shutil.rmtree(out)
+
+
+@pytest.mark.slow
+def test_reproduce_a_preset_end_to_end(tmp_path, capsys):
+    out = tmp_path / "maze"
+    main(
+        [
+            "reproduce",
+            "maze2d-a",
+            "--budget",
+            "3200",
+            "--seeds",
+            "1",
+            "--eval-episodes",
+            "10",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
+    assert "IMPORT(β>0)" in capsys.readouterr().out
+    assert (out / "scenario_A" / "summary.json").is_file() and (out / "table.md").is_file()
+    main(["report", str(out)])
