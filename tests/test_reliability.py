@@ -1,0 +1,124 @@
+"""Reliability: exact resume after SIGKILL, corrupted checkpoints, isolated divergence, atomic writes."""
+
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import importjax
+from importjax.cli import main
+from importjax.report import write_atomic
+
+SWEEP = [
+    "sweep",
+    "--methods",
+    "import",
+    "--env-option",
+    "num_arms=3",
+    "max_steps_in_episode=10",
+    "rho=0.2",
+    "--grid",
+    "episodes_per_update=4",
+    "hidden_size=8",
+    "task_embedding_size=4",
+    "--seeds",
+    "2",
+    "--eval-every",
+    "5",
+    "--eval-episodes",
+    "10",
+    "--evals-per-chunk",
+    "1",
+    "--quiet",
+]
+
+
+def finished_steps(out: Path) -> list[int]:
+    root = out / "checkpoints"
+    return sorted(int(p.name) for p in root.iterdir() if p.name.isdigit()) if root.is_dir() else []
+
+
+@pytest.mark.slow
+def test_sigkill_at_a_random_moment_then_resume_equals_an_uninterrupted_run(tmp_path):
+    budget = ["--total-env-steps", "16000"]  # 400 updates, 80 chunks, a checkpoint after each
+    reference, killed = tmp_path / "reference", tmp_path / "killed"
+    main([*SWEEP, *budget, "--out", str(reference)])
+    process = subprocess.Popen(
+        [sys.executable, "-m", "importjax.cli", *SWEEP, *budget, "--out", str(killed)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.time() + 300
+    while not finished_steps(killed) and process.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(random.Random(os.getpid()).uniform(0.0, 1.0))  # somewhere later, maybe mid-write
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not (killed / "summary.json").exists(), "the run finished before it could be killed"
+    main([*SWEEP, *budget, "--out", str(killed), "--resume"])
+    for name in ("summary.json", "curves.csv", "table.md"):
+        assert (reference / name).read_text() == (killed / name).read_text()
+
+
+def test_corrupted_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):
+    budget = ["--total-env-steps", "2000"]
+    out = tmp_path / "run"
+    main([*SWEEP, *budget, "--out", str(out)])
+    expected = {name: (out / name).read_text() for name in ("summary.json", "curves.csv")}
+    latest = out / "checkpoints" / str(finished_steps(out)[-1])
+    for path in latest.rglob("*"):
+        if path.is_file() and path.stat().st_size > 0:
+            path.write_bytes(b"\0garbage" * 8)
+    (out / "summary.json").unlink()
+    main([*SWEEP, *budget, "--out", str(out), "--resume"])
+    assert "unreadable" in capsys.readouterr().out
+    assert {name: (out / name).read_text() for name in expected} == expected
+
+
+def test_a_diverging_config_is_reported_and_the_others_are_untouched():
+    kwargs = dict(
+        env_options={"num_arms": 3, "max_steps_in_episode": 10, "rho": 0.2},
+        methods=["import"],
+        seeds=2,
+        total_env_steps=2000,
+        eval_every=5,
+        eval_episodes=10,
+        evals_per_chunk=2,
+    )
+    grid = {"episodes_per_update": [4], "hidden_size": [8], "task_embedding_size": [4]}
+    # η = 1e38 overflows float32 at the first update; η = 1e3 merely saturates the tanh units
+    # (Adam and clipping bound every step), so it does not diverge.
+    with_bad = importjax.sweep("bandit", grid={**grid, "lr": [1e-3, 1e38, 3e-3]}, **kwargs)
+    without = importjax.sweep("bandit", grid={**grid, "lr": [1e-3, 3e-3]}, **kwargs)
+    bad, good = with_bad.methods["import"], without.methods["import"]
+    assert bad.diverged[1].all() and not bad.diverged[[0, 2]].any()
+    assert np.isnan(bad.val_return[1][bad.valid[1]]).all()
+    for field in ("val_return", "test_return", "env_steps"):
+        np.testing.assert_array_equal(getattr(bad, field)[[0, 2]], getattr(good, field))
+    summary = with_bad.summary()["methods"]["import"]
+    assert [c["lr"] for c in summary["diverged_configs"]] == [1e38]
+    assert summary["best_config"]["lr"] != 1e38
+    json.dumps(summary, allow_nan=False)  # summary.json stays valid JSON
+
+
+def test_an_interrupted_write_leaves_the_previous_file_intact(tmp_path, monkeypatch):
+    target = tmp_path / "summary.json"
+    write_atomic(target, "previous")
+
+    def interrupted(fd):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "fsync", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_atomic(target, "new and half written")
+    assert target.read_text() == "previous"
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]  # no temporary file left behind
+    shutil.rmtree(tmp_path / "none", ignore_errors=True)
