@@ -83,13 +83,67 @@ class Progress:
         self.bar.close()
 
 
-def _run(sweep: Sweep, out: Path, config: dict, resume: bool, checkpoint_every: int, title: str, quiet: bool):
-    progress = None if quiet else Progress(sweep.total_env_steps, title)
+def method_scores(sweep: Sweep) -> dict[str, dict[str, float]]:
+    """Per method: env steps reached (slowest run), best validation return so far, latest test return."""
+    scores: dict[str, dict[str, float]] = {}
+    for name, run in sweep.group_runs:
+        record = run.stacked()
+        entry = scores.setdefault(name, {"env_steps": np.inf, "best_val": -np.inf, "test": -np.inf})
+        entry["env_steps"] = min(entry["env_steps"], float(np.asarray(run.state.env_steps).min()))
+        val = np.where(record.valid, record.val_return, -np.inf)
+        if val.size and np.isfinite(val).any():
+            entry["best_val"] = max(entry["best_val"], float(np.nanmax(val)))
+            entry["test"] = max(entry["test"], float(np.nanmean(record.test_return[:, -1])))
+    return scores
+
+
+class TensorBoard:
+    """Scalars per method after every chunk: best validation return so far and latest test return."""
+
+    def __init__(self, directory: Path):
+        try:
+            from tensorboardX import SummaryWriter
+        except ImportError as error:
+            raise SweepError(
+                "--tensorboard: needs tensorboardX; allowed: pip install -e '.[tensorboard]'"
+            ) from error
+        self.writer = SummaryWriter(str(directory))
+
+    def __call__(self, sweep: Sweep, chunk: int, elapsed: float) -> None:
+        for name, entry in method_scores(sweep).items():
+            if np.isfinite(entry["best_val"]):
+                step = int(min(entry["env_steps"], sweep.total_env_steps))
+                self.writer.add_scalar(f"{name}/best_val_return", entry["best_val"], step)
+                self.writer.add_scalar(f"{name}/test_return", entry["test"], step)
+        self.writer.flush()
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def _run(
+    sweep: Sweep,
+    out: Path,
+    config: dict,
+    resume: bool,
+    checkpoint_every: int,
+    title: str,
+    quiet: bool,
+    tensorboard: bool,
+):
+    callbacks = ([] if quiet else [Progress(sweep.total_env_steps, title)]) + (
+        [TensorBoard(out / "tensorboard")] if tensorboard else []
+    )
+
+    def progress(sweep, chunk, elapsed):
+        for callback in callbacks:
+            callback(sweep, chunk, elapsed)
+
     try:
         return run_sweep(sweep, out, config, resume, checkpoint_every, progress, title)
     finally:
-        if progress is not None:
-            progress.close()
+        for callback in callbacks:
+            callback.close()
 
 
 def sweep(
@@ -106,6 +160,7 @@ def sweep(
     resume: bool = False,
     checkpoint_every: int = 1,
     quiet: bool = False,
+    tensorboard: bool = False,
 ) -> None:
     """Train and evaluate methods over seeds × a grid; write a run directory and print its table.
 
@@ -124,6 +179,7 @@ def sweep(
         resume: continue the run in --out from its latest checkpoint.
         checkpoint_every: chunks between checkpoints.
         quiet: no progress bar.
+        tensorboard: also log per-method scalars to OUT/tensorboard (needs the tensorboard extra).
     """
     options = parse_options(env_option, "--env-option")
     grid_values = parse_grid(grid)
@@ -144,7 +200,7 @@ def sweep(
     }
     _check_positive("checkpoint_every", checkpoint_every)
     out = prepare_directory(out or Path("runs") / f"{env}-{time.strftime('%Y%m%d-%H%M%S')}", config, resume)
-    _run(run, out, config, resume, checkpoint_every, env_title({"name": env, **options}), quiet)
+    _run(run, out, config, resume, checkpoint_every, env_title({"name": env, **options}), quiet, tensorboard)
     print((out / "table.md").read_text())
     print(f"results in {out}/")
 
@@ -158,6 +214,7 @@ def reproduce(
     resume: bool = False,
     checkpoint_every: int = 1,
     quiet: bool = False,
+    tensorboard: bool = False,
 ) -> None:
     """Rerun one of the paper's tables or figures; writes one run directory per setting and table.md.
 
@@ -173,6 +230,7 @@ def reproduce(
         resume: continue an interrupted reproduction in --out.
         checkpoint_every: chunks between checkpoints.
         quiet: no progress bar.
+        tensorboard: also log per-method scalars to OUT/SETTING/tensorboard (needs the tensorboard extra).
     """
     if preset not in PRESETS:
         raise SweepError(f"preset: got {preset!r}, allowed: {', '.join(PRESETS)}")

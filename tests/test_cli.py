@@ -35,8 +35,9 @@ def run_cli(*args):
 
 def test_sweep_writes_every_file_of_the_run_directory(tmp_path, capsys):
     out = tmp_path / "run"
-    run_cli("--total-env-steps", "800", "--out", str(out))
+    run_cli("--total-env-steps", "800", "--out", str(out), "--tensorboard")
     assert "IMPORT(β>0)" in capsys.readouterr().out
+    assert list((out / "tensorboard").glob("events.out.tfevents.*"))
     assert {p.name for p in out.iterdir()} >= {
         "config.json",
         "curves.csv",
@@ -105,6 +106,8 @@ BAD_INPUT = [
     (["--grid", "learning_rate=1e-3"], "learning_rate"),
     (["--grid", "lr=fast"], "grid.lr"),
     (["--grid", "lr="], "--grid"),
+    (["--grid", "=1e-3"], "--grid"),
+    (["--env-option", "rho"], "--env-option"),
     (["--eval-every", "0"], "eval_every"),
     (["--checkpoint-every", "0"], "checkpoint-every"),
 ]
@@ -118,6 +121,15 @@ def test_bad_input_is_refused_before_anything_runs(tmp_path, capsys, args, field
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert field in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args", [["--seeds", "abc"], ["--total-env-steps", "1.5"], ["--no-such-flag"]])
+def test_tyro_usage_errors_exit_2_without_traceback(tmp_path, capsys, args):
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["sweep", "--quiet", "--out", str(out), *args])
+    assert exit_info.value.code == 2 and "Traceback" not in capsys.readouterr().err
     assert not out.exists()
 
 
