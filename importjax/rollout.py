@@ -11,7 +11,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
-import distrax
 import jax
 import jax.numpy as jnp
 
@@ -64,6 +63,17 @@ class Trajectory(NamedTuple):
         return self.alive.sum().astype(jnp.int32)
 
 
+def sample_actions(key: jax.Array, logits: jax.Array) -> jax.Array:
+    """Sample from softmax(logits) by inverse CDF: one uniform per row.
+
+    Same distribution as `distrax.Categorical(logits).sample`, whose Gumbel trick draws one uniform
+    per action; at K = 10 arms this sampling alone was a quarter of a training step.
+    """
+    cdf = jnp.cumsum(jax.nn.softmax(logits), -1)
+    uniform = jax.random.uniform(key, (*logits.shape[:-1], 1)) * cdf[..., -1:]
+    return jnp.minimum(jnp.sum(cdf <= uniform, -1), logits.shape[-1] - 1).astype(jnp.int32)
+
+
 def batch_params(env_params: Any, num_envs: int) -> Any:
     """Give every scalar params leaf a leading axis of size N; leaves with an axis are per-env already."""
 
@@ -92,7 +102,7 @@ def rollout(
         key_act, key_sample, key_env = jax.random.split(key, 3)
         task = jax.vmap(env.task)(env_state)
         carry, out = policy.act(carry, obs, prev_action, task, key_act)
-        action = distrax.Categorical(logits=out.logits).sample(seed=key_sample).astype(jnp.int32)
+        action = sample_actions(key_sample, out.logits)
         next_obs, env_state, reward, terminated, _ = jax.vmap(env.step_env)(
             jax.random.split(key_env, num_envs), env_state, action, env_params
         )
