@@ -215,11 +215,16 @@ class GroupRun:
         self._init = jax.jit(jax.vmap(self.trainer.init))
         self._chunk = jax.jit(jax.vmap(self.trainer.chunk, in_axes=(0, 0, None)), static_argnums=2)
         self._done = jax.jit(jax.vmap(self.trainer.done))
+        self.hparams = shard_runs(self.hparams)
+
+    @property
+    def num_runs(self) -> int:
+        return len(self.group.config_indices) * self.num_seeds
 
     @property
     def keys(self) -> jax.Array:
         seeds = jnp.tile(jnp.arange(self.num_seeds), len(self.group.config_indices))
-        return jax.vmap(jax.random.PRNGKey)(seeds)
+        return shard_runs(jax.vmap(jax.random.PRNGKey)(seeds))
 
     def start(self) -> None:
         self.state = self._init(self.keys, self.hparams)
@@ -238,7 +243,7 @@ class GroupRun:
     def stacked(self) -> EvalRecord:
         """All records so far as (runs, E) arrays."""
         if not self.records:
-            runs = len(self.group.config_indices) * self.num_seeds
+            runs = padded_size(self.num_runs)
             return EvalRecord(*(np.zeros((runs, 0), t) for t in (np.int32, np.float32, np.float32, bool)))
         return EvalRecord(
             *(
@@ -246,6 +251,29 @@ class GroupRun:
                 for f in EvalRecord._fields
             )
         )
+
+
+def padded_size(num_runs: int) -> int:
+    """Runs are padded to a multiple of the device count (padding rows repeat the last run)."""
+    return -(-num_runs // jax.device_count()) * jax.device_count()
+
+
+def shard_runs(tree: Any) -> Any:
+    """Split the run axis over every device (`jax.devices()`): each device trains its share of runs.
+
+    With one device this is the identity. Padding rows (copies of the last run) are never read back.
+    """
+    devices = jax.devices()
+    if len(devices) == 1:
+        return tree
+    mesh = jax.sharding.Mesh(np.array(devices), ("runs",))
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs"))
+
+    def pad(leaf):
+        extra = padded_size(leaf.shape[0]) - leaf.shape[0]
+        return jnp.concatenate([leaf, jnp.repeat(leaf[-1:], extra, 0)]) if extra else leaf
+
+    return jax.device_put(jax.tree.map(pad, tree), sharding)
 
 
 def build_runs(
