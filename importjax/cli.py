@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Annotated, Any
 
+import jax
 import numpy as np
 import tyro
 
@@ -238,12 +239,20 @@ def reproduce(
         raise SweepError(f"--budget: got {budget!r}, allowed: quick, paper or a positive number of env steps")
     spec = PRESETS[preset]
     total_env_steps, grid = spec.budget(budget)
-    runs = [
-        Sweep.create(
-            s.env, s.options, spec.methods, seeds, total_env_steps, grid, eval_episodes=eval_episodes
+
+    def plan_setting(setting):
+        return Sweep.create(
+            setting.env,
+            setting.options,
+            spec.methods,
+            seeds,
+            total_env_steps,
+            grid,
+            eval_episodes=eval_episodes,
         )
-        for s in spec.settings
-    ]
+
+    for setting in spec.settings:  # every setting is validated before anything runs
+        plan_setting(setting)
     config = {
         "command": "reproduce",
         "preset": preset,
@@ -257,7 +266,7 @@ def reproduce(
     if not resume:
         write_atomic(out / "config.json", json.dumps(config, indent=2) + "\n")
     started = time.perf_counter()
-    for setting, run in zip(spec.settings, runs, strict=True):
+    for setting in spec.settings:
         directory = out / slug(setting.name)
         if (directory / "summary.json").is_file():
             continue  # finished before an interruption
@@ -268,14 +277,18 @@ def reproduce(
             "env_options": setting.options,
         }
         _run(
-            run,
+            plan_setting(setting),
             directory,
             setting_config,
             resume and directory.exists(),
             checkpoint_every,
             setting.name,
             quiet,
+            tensorboard,
         )
+        # Free this setting's compiled programs: XLA's CPU JIT keeps memory mappings per executable,
+        # and a whole table's worth of them exhausts the process's map count.
+        jax.clear_caches()
     table = render_reproduction(out, preset)
     print(table)
     print(f"{preset} ({budget}) took {time.perf_counter() - started:.0f} s; results in {out}/")
@@ -341,8 +354,6 @@ def _check_positive(name: str, value: int) -> None:
 
 def enable_compilation_cache() -> None:
     """Compiled programs persist across invocations (a rerun or resume skips most compile time)."""
-    import jax
-
     cache = Path.home() / ".cache" / "importjax" / "xla"
     jax.config.update("jax_compilation_cache_dir", str(cache))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
