@@ -164,6 +164,8 @@ def test_inverse_cdf_action_sampling_matches_the_softmax():
     from importjax.rollout import sample_actions
 
     logits = jnp.array([[0.0, 1.0, -1.0, 2.0], [0.0, -jnp.inf, -jnp.inf, -jnp.inf]])
-    samples = jax.vmap(sample_actions, in_axes=(0, None))(jax.random.split(jax.random.PRNGKey(0), 40000), logits)
+    samples = jax.vmap(sample_actions, in_axes=(0, None))(
+        jax.random.split(jax.random.PRNGKey(0), 40000), logits
+    )
     frequencies = np.stack([np.bincount(np.asarray(samples[:, i]), minlength=4) / 40000 for i in range(2)])
     np.testing.assert_allclose(frequencies, np.asarray(jax.nn.softmax(logits)), atol=0.01)
