@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from importjax.selection import smooth
+from importjax.sweep import config_label
 
 CURVE_COLUMNS = ("method", "config", "seed", "env_steps", "val_return", "test_return")
 METHOD_LABELS = {
@@ -102,8 +103,6 @@ def best_curves(
 ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Per method, its selected config's test curve: (env_steps grid, mean, std) over seeds, each seed
     smoothed with a window of 11 and interpolated onto a common env-step grid."""
-    from importjax.sweep import config_label
-
     curves = {}
     for method, entry in summary["methods"].items():
         if entry["best_config"] is None:
