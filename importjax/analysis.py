@@ -43,19 +43,26 @@ def adaptation(result: SweepResult, method: str, horizon: int = 15, num_episodes
     else:
         raise ValueError(f"method: {method!r} has no selected configuration in this sweep")
     first = run.group.config_indices.index(selection.best_config) * run.num_seeds
+    rows = slice(first, first + run.num_seeds)
     problem, test_method = run.trainer.method.problem, run.trainer.method
-    rates = []
-    for row in range(first, first + run.num_seeds):
-        params, hparams = jax.tree.map(lambda x, row=row: x[row], (run.state.best_params, run.hparams))
-        trajectory = jax.jit(
-            lambda key, params=params, hparams=hparams: rollout(
-                problem.env,
-                problem.env_params.replace(split=jnp.full((num_episodes,), TEST)),
-                test_method.test_policy(params, hparams),
-                key,
-                num_episodes,
-                problem.num_steps,
-            )
-        )(jax.random.PRNGKey(seed))
-        rates.append(best_arm_after_change(trajectory, horizon)[0])
+    params, hparams = jax.tree.map(lambda x: x[rows], (run.state.best_params, run.hparams))
+
+    @jax.jit
+    @jax.vmap
+    def test_rollout(params, hparams, key):
+        return rollout(
+            problem.env,
+            problem.env_params.replace(split=jnp.full((num_episodes,), TEST)),
+            test_method.test_policy(params, hparams),
+            key,
+            num_episodes,
+            problem.num_steps,
+        )
+
+    keys = jax.random.split(jax.random.PRNGKey(seed), run.num_seeds)
+    trajectories = test_rollout(params, hparams, keys)
+    rates = [
+        best_arm_after_change(jax.tree.map(lambda x, i=i: x[i], trajectories), horizon)[0]
+        for i in range(run.num_seeds)
+    ]
     return np.mean(rates, 0)
