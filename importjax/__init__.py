@@ -2,6 +2,6 @@
 
 from importjax.config import HParams, Shape
 from importjax.methods import METHODS
-from importjax.sweep import SweepError, SweepResult, sweep
+from importjax.sweep import Sweep, SweepError, SweepResult, sweep
 
-__all__ = ["METHODS", "HParams", "Shape", "SweepError", "SweepResult", "sweep"]
+__all__ = ["METHODS", "HParams", "Shape", "Sweep", "SweepError", "SweepResult", "sweep"]

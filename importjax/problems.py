@@ -23,6 +23,7 @@ FAMILY_DEFAULTS = {
     "cartpole-task": FamilyDefaults("categorical", True, 16, 16),
     "acrobot": FamilyDefaults("normal", True, 64, 64),
     "maze2d": FamilyDefaults("bernoulli", False, 16, 8),
+    "maze3d": FamilyDefaults("bernoulli", False, 16, 8),
 }
 
 
@@ -32,13 +33,9 @@ class Problem:
 
     family: str
     env: TaskEnvironment
-    env_params: Any  # the train split's params
+    env_params: Any  # the train split's params (concrete, or traced: see `Method.with_env_params`)
     defaults: FamilyDefaults
-
-    @property
-    def num_steps(self) -> int:
-        """T, the length of every rollout."""
-        return int(self.env_params.max_steps_in_episode)
+    num_steps: int  # T, the length of every rollout
 
     @property
     def num_actions(self) -> int:
@@ -61,4 +58,4 @@ def make_problem(family: str, options: dict[str, Any] | None = None) -> Problem:
             "split: chosen by the protocol (train to learn, val and test to evaluate); allowed: leave it out"
         )
     env, params = envs_jax.make(family, **options)
-    return Problem(family=family, env=env, env_params=params, defaults=FAMILY_DEFAULTS[family])
+    return Problem(family, env, params, FAMILY_DEFAULTS[family], int(params.max_steps_in_episode))

@@ -213,9 +213,15 @@ class GroupRun:
 
     def __post_init__(self):
         self._init = jax.jit(jax.vmap(self.trainer.init))
-        self._chunk = jax.jit(jax.vmap(self.trainer.chunk, in_axes=(0, 0, None)), static_argnums=2)
+        self._chunk = jax.jit(self._vmapped_chunk, static_argnums=3)
         self._done = jax.jit(jax.vmap(self.trainer.done))
         self.hparams = shard_runs(self.hparams)
+
+    def _vmapped_chunk(self, state: RunState, hparams: HParams, env_params: Any, num_evals: int):
+        # The env params are an argument, not constants: settings that differ only in their values
+        # compile to the same program (and hit the persistent compilation cache).
+        trainer = self.trainer.with_env_params(env_params)
+        return jax.vmap(trainer.chunk, in_axes=(0, 0, None))(state, hparams, num_evals)
 
     @property
     def num_runs(self) -> int:
@@ -236,7 +242,8 @@ class GroupRun:
         return bool(self.records) and bool(np.all(self._done(self.state)))
 
     def step(self) -> EvalRecord:
-        self.state, record = self._chunk(self.state, self.hparams, self.evals_per_chunk)
+        env_params = self.trainer.method.problem.env_params
+        self.state, record = self._chunk(self.state, self.hparams, env_params, self.evals_per_chunk)
         self.records.append(record)
         return record
 

@@ -57,6 +57,9 @@ class Trainer:
     eval_every: int = 10  # updates between evaluations
     eval_episodes: int = POOL_SIZE  # per split
 
+    def with_env_params(self, env_params: Any) -> Trainer:
+        return dataclasses.replace(self, method=self.method.with_env_params(env_params))
+
     def init(self, key: jax.Array, hparams: HParams) -> RunState:
         key_params, key_eval, key_run = jax.random.split(key, 3)
         params = self.method.init(key_params)
@@ -69,8 +72,8 @@ class Trainer:
             env_steps=jnp.zeros((), jnp.int32),
             updates=jnp.zeros((), jnp.int32),
             diverged=jnp.zeros((), bool),
-            best_val=jnp.full((), -jnp.inf),
-            test_at_best=jnp.full((), jnp.nan),
+            best_val=jnp.full((), -jnp.inf, jnp.float32),  # strong dtypes: `chunk` returns the same
+            test_at_best=jnp.full((), jnp.nan, jnp.float32),  # types, so it compiles once, not twice
             best_params=params,
         )
 

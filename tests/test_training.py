@@ -169,3 +169,20 @@ def test_inverse_cdf_action_sampling_matches_the_softmax():
     )
     frequencies = np.stack([np.bincount(np.asarray(samples[:, i]), minlength=4) / 40000 for i in range(2)])
     np.testing.assert_allclose(frequencies, np.asarray(jax.nn.softmax(logits)), atol=0.01)
+
+
+def test_chunk_compiles_once_and_settings_differing_in_values_lower_to_the_same_program():
+    def lowered_chunk(mu_max):
+        sweep = importjax.Sweep.create(
+            "bandit", {**TINY, "mu_max": mu_max}, ["import"], seeds=1, total_env_steps=2000,
+            grid=SMALL, eval_every=5, eval_episodes=10, evals_per_chunk=2,
+        )
+        ((_, run),) = sweep.group_runs
+        run.start()
+        run.step()
+        run.step()
+        assert run._chunk._cache_size() == 1  # init's state has the types chunk returns: no recompile
+        return run._chunk.lower(run.state, run.hparams, run.trainer.method.problem.env_params, 2).as_text()
+
+    # μ_max is an argument of the program, not a constant in it: one compilation serves both settings.
+    assert lowered_chunk(0.9) == lowered_chunk(0.5)

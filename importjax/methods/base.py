@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+import copy
+import dataclasses
+from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -49,6 +51,13 @@ class Method:
 
     def init(self, key: jax.Array) -> Params:
         return self.networks.init(key, self.groups, self.latent_size)
+
+    def with_env_params(self, env_params: Any) -> Method:
+        """This method with other env params (e.g. traced ones): settings that differ only in values
+        such as μ_max or ρ then run one compiled program."""
+        bound = copy.copy(self)
+        bound.problem = dataclasses.replace(self.problem, env_params=env_params)
+        return bound
 
     # --- what differs between methods ---------------------------------------------------
     def loss_terms(self, params: Params, hparams: HParams, key: jax.Array) -> tuple[LossTerms, jax.Array]:
