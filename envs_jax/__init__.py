@@ -11,6 +11,7 @@ from envs_jax.bandit import Bandit
 from envs_jax.cartpole import CartPole, CartPoleTask
 from envs_jax.core import POOL_SIZE, SPLITS, TaskEnvironment, TaskOptionError
 from envs_jax.maze2d import Maze2d
+from envs_jax.maze3d import Maze3d, save_frame
 
 FAMILIES: dict[str, type[TaskEnvironment]] = {
     "bandit": Bandit,
@@ -18,6 +19,7 @@ FAMILIES: dict[str, type[TaskEnvironment]] = {
     "cartpole-task": CartPoleTask,
     "acrobot": Acrobot,
     "maze2d": Maze2d,
+    "maze3d": Maze3d,
 }
 
 
@@ -44,5 +46,6 @@ __all__ = [
     "TaskEnvironment",
     "TaskOptionError",
     "make",
+    "save_frame",
     *[c.__name__ for c in FAMILIES.values()],
 ]

@@ -166,7 +166,7 @@ def sweep(
     """Train and evaluate methods over seeds × a grid; write a run directory and print its table.
 
     Args:
-        env: bandit, cartpole, cartpole-task, acrobot or maze2d.
+        env: bandit, cartpole, cartpole-task, acrobot, maze2d or maze3d.
         env_option: environment options as KEY=VALUE (e.g. num_arms=10 rho=0.05 scenario=B).
         methods: any of ucb sw-ucb ts rnn ti import-b0 import informed.
         seeds: independent seeds per configuration.
@@ -221,7 +221,7 @@ def reproduce(
 
     Args:
         preset: table1 (bandits), table2 (cartpole), table3 (acrobot), table4 (cartpole-task),
-            maze2d-a, maze2d-b.
+            maze2d-a, maze2d-b, maze3d-a, maze3d-b.
         budget: quick (minutes on 2 cores, one configuration), paper (the paper's budget and grid),
             or a number
             of env steps (with the quick grid).

@@ -2,6 +2,7 @@
 
 Groups (the names gradient-routing contracts speak of):
 - `history_encoder`: GRU(hs) over concat(block(one-hot a_{t-1}), block(s_t)); its carry is z_t.
+  block(s_t) is the pixel encoder of B.2 when s_t is an image (Maze3d), in every group that reads s_t.
 - `history_embedding`: f_H, a block from z_t to size hs_μ (IMPORT).
 - `task_embedding`: f_μ = tanh(linear(μ_t)) to size hs_μ.
 - `policy_head`: φ(s_t, latent), softmax policy over actions.
@@ -32,22 +33,53 @@ class MLPBlock(nn.Module):
         return jnp.tanh(nn.Dense(self.features)(x))
 
 
+class PixelEncoder(nn.Module):
+    """The image block of appendix B.2: three convolutions (32 channels, kernels 5, 5, 4, stride 2,
+    LeakyReLU), flattened, then linear to `features` and tanh. Reads (..., height, width, channels)."""
+
+    features: int
+
+    @nn.compact
+    def __call__(self, image: jax.Array) -> jax.Array:
+        batch_shape = image.shape[:-3]
+        x = image.reshape((-1, *image.shape[-3:]))
+        for kernel in (5, 5, 4):
+            x = nn.leaky_relu(nn.Conv(32, (kernel, kernel), strides=2, padding="SAME")(x))
+        x = x.reshape((*batch_shape, -1))
+        return jnp.tanh(nn.Dense(self.features)(x))
+
+
+def state_block(features: int, image: bool) -> nn.Module:
+    """block(s_t): the pixel encoder for image observations, else an MLP block."""
+    return (PixelEncoder if image else MLPBlock)(features)
+
+
 class HistoryEncoder(nn.Module):
-    """One GRU step over the embedded previous action and current state; returns the new z_t."""
+    """One GRU step over the embedded previous action and current state; returns the new z_t.
+
+    `embed_state` (the costly, batchable part) and `step` (the recurrence) can run apart, so that
+    a replay embeds all T × N observations at once and only the GRU steps through time.
+    """
 
     hidden_size: int
     num_actions: int
+    image: bool = False  # s_t is an image
 
-    @nn.compact
+    def setup(self):
+        self.action_block = MLPBlock(self.hidden_size)
+        self.state_block = state_block(self.hidden_size, self.image)
+        self.gru = nn.GRUCell(features=self.hidden_size)
+
     def __call__(self, hidden: jax.Array, prev_action: jax.Array, obs: jax.Array) -> jax.Array:
+        return self.step(hidden, prev_action, self.embed_state(obs))
+
+    def embed_state(self, obs: jax.Array) -> jax.Array:
+        return self.state_block(obs)
+
+    def step(self, hidden: jax.Array, prev_action: jax.Array, state_embedding: jax.Array) -> jax.Array:
         # prev_action is -1 at the first step of an episode, whose one-hot is all zeros.
-        action_embedding = MLPBlock(self.hidden_size, name="action_block")(
-            jax.nn.one_hot(prev_action, self.num_actions)
-        )
-        state_embedding = MLPBlock(self.hidden_size, name="state_block")(obs)
-        hidden, _ = nn.GRUCell(features=self.hidden_size, name="gru")(
-            hidden, jnp.concatenate([action_embedding, state_embedding], -1)
-        )
+        action_embedding = self.action_block(jax.nn.one_hot(prev_action, self.num_actions))
+        hidden, _ = self.gru(hidden, jnp.concatenate([action_embedding, state_embedding], -1))
         return hidden
 
 
@@ -56,14 +88,21 @@ class Head(nn.Module):
 
     hidden_size: int
     outputs: int
+    image: bool = False  # s_t is an image
 
-    @nn.compact
+    def setup(self):
+        self.state_block = state_block(self.hidden_size, self.image)
+        self.hidden_block = MLPBlock(self.hidden_size)
+        self.output = nn.Dense(self.outputs)
+
     def __call__(self, obs: jax.Array, latent: jax.Array) -> jax.Array:
-        state_embedding = MLPBlock(self.hidden_size, name="state_block")(obs)
-        hidden = MLPBlock(self.hidden_size, name="hidden_block")(
-            jnp.concatenate([state_embedding, latent], -1)
-        )
-        return nn.Dense(self.outputs, name="output")(hidden)
+        return self.from_embedding(self.embed_state(obs), latent)
+
+    def embed_state(self, obs: jax.Array) -> jax.Array:
+        return self.state_block(obs)
+
+    def from_embedding(self, state_embedding: jax.Array, latent: jax.Array) -> jax.Array:
+        return self.output(self.hidden_block(jnp.concatenate([state_embedding, latent], -1)))
 
 
 class TaskEmbedding(nn.Module):
@@ -138,13 +177,19 @@ class Networks:
     task_embedding_size: int = 32
 
     @property
+    def image_obs(self) -> bool:
+        """Observations are (height, width, channels) images, embedded by the pixel encoder."""
+        return len(self.obs_shape) == 3
+
+    @property
     def modules(self) -> dict[str, nn.Module]:
+        image = self.image_obs
         return {
-            "history_encoder": HistoryEncoder(self.hidden_size, self.num_actions),
+            "history_encoder": HistoryEncoder(self.hidden_size, self.num_actions, image),
             "history_embedding": MLPBlock(self.task_embedding_size),
             "task_embedding": TaskEmbedding(self.task_embedding_size),
-            "policy_head": Head(self.hidden_size, self.num_actions),
-            "critic": Head(self.hidden_size, 1),
+            "policy_head": Head(self.hidden_size, self.num_actions, image),
+            "critic": Head(self.hidden_size, 1, image),
             "belief": BeliefHead(self.belief_kind, self.task_dim),
         }
 
@@ -163,21 +208,27 @@ class Networks:
         keys = jax.random.split(key, len(groups))
         return {g: self.modules[g].init(k, *example_inputs[g]) for g, k in zip(groups, keys, strict=True)}
 
-    def apply(self, params: Params, group: str, *args: jax.Array) -> jax.Array:
-        return self.modules[group].apply(params[group], *args)
+    def apply(self, params: Params, group: str, *args: jax.Array, method: str | None = None) -> jax.Array:
+        return self.modules[group].apply(params[group], *args, method=method)
+
+    def embed_state(self, params: Params, group: str, obs: jax.Array) -> jax.Array:
+        """block(s_t) of `group` (history_encoder, policy_head or critic), over any leading axes."""
+        return self.apply(params, group, obs, method="embed_state")
 
     def history_step(
-        self, params: Params, hidden: jax.Array, prev_action: jax.Array, obs: jax.Array
+        self, params: Params, hidden: jax.Array, prev_action: jax.Array, state_embedding: jax.Array
     ) -> jax.Array:
-        return self.apply(params, "history_encoder", hidden, prev_action, obs)
+        """z_t from z_{t-1}, a_{t-1} and the history encoder's block(s_t)."""
+        return self.apply(params, "history_encoder", hidden, prev_action, state_embedding, method="step")
 
-    def policy(self, params: Params, obs: jax.Array, latent: jax.Array) -> jax.Array:
-        """Logits of φ(s, latent)."""
-        return self.apply(params, "policy_head", obs, latent)
+    def policy(self, params: Params, state_embedding: jax.Array, latent: jax.Array) -> jax.Array:
+        """Logits of φ(s, latent), from the policy head's block(s_t)."""
+        return self.apply(params, "policy_head", state_embedding, latent, method="from_embedding")
 
-    def value(self, params: Params, obs: jax.Array, latent: jax.Array) -> jax.Array:
-        """V(s, latent); the critic trains only itself, so the latent is a stop-gradient."""
-        return self.apply(params, "critic", obs, jax.lax.stop_gradient(latent))[..., 0]
+    def value(self, params: Params, state_embedding: jax.Array, latent: jax.Array) -> jax.Array:
+        """V(s, latent) from the critic's block(s_t); the critic trains only itself (latent stop-gradient)."""
+        latent = jax.lax.stop_gradient(latent)
+        return self.apply(params, "critic", state_embedding, latent, method="from_embedding")[..., 0]
 
     def belief(self, params: Params, history: jax.Array) -> distrax.Distribution:
         return belief_distribution(self.belief_kind, self.apply(params, "belief", history))

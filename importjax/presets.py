@@ -138,14 +138,15 @@ PRESETS = {
         ),
         *(
             Preset(
-                f"maze2d-{s.lower()}",
-                f"Maze2d, scenario {s} (REINFORCE)",
-                (Setting(f"scenario {s}", "maze2d", {"scenario": s}),),
+                f"{maze}-{s.lower()}",
+                f"{maze.capitalize()}, scenario {s} (REINFORCE{', pixels' if maze == 'maze3d' else ''})",
+                (Setting(f"scenario {s}", maze, {"scenario": s}),),
                 ("ts", "rnn", "ti", "import"),
                 paper_env_steps=10_000_000,
-                quick_env_steps=300_000,
+                quick_env_steps=300_000 if maze == "maze2d" else 50_000,
                 grid=MAZE_GRID,
             )
+            for maze in ("maze2d", "maze3d")
             for s in ("A", "B")
         ),
     )

@@ -25,15 +25,24 @@ class StepOutput(NamedTuple):
     extras: Any = ()  # method-specific per-step outputs (e.g. z_t, embeddings)
 
 
-# act(carry, obs, prev_action, task, key) -> (carry, StepOutput); everything batched over N.
-ActFn = Callable[[Any, jax.Array, jax.Array, jax.Array, jax.Array], tuple[Any, StepOutput]]
+# act(carry, encoded obs, prev_action, task, key) -> (carry, StepOutput); everything batched over N.
+ActFn = Callable[[Any, Any, jax.Array, jax.Array, jax.Array], tuple[Any, StepOutput]]
+
+
+def _raw(obs: jax.Array) -> jax.Array:
+    return obs
 
 
 class Policy(NamedTuple):
-    """A behaviour: its initial memory for N episodes and its step function."""
+    """A behaviour: its initial memory for N episodes, its observation encoder and its step function.
+
+    `encode` is the memoryless, batchable part (e.g. the convolutions): it maps observations with any
+    leading axes to what `act` reads, so a replay can encode a whole trajectory in one batch.
+    """
 
     initial_carry: Callable[[int], Any]
     act: ActFn
+    encode: Callable[[jax.Array], Any] = _raw
 
 
 class Trajectory(NamedTuple):
@@ -50,6 +59,7 @@ class Trajectory(NamedTuple):
     values: jax.Array
     extras: Any
     bootstrap_value: jax.Array  # (N,) V at s_T for episodes still running at T (truncated)
+    act_keys: jax.Array  # (T, key) the key `act` got at each step, for a replay
 
     @property
     def num_episodes(self) -> int:
@@ -101,20 +111,21 @@ def rollout(
         env_state, obs, prev_action, carry, alive = loop
         key_act, key_sample, key_env = jax.random.split(key, 3)
         task = jax.vmap(env.task)(env_state)
-        carry, out = policy.act(carry, obs, prev_action, task, key_act)
+        carry, out = policy.act(carry, policy.encode(obs), prev_action, task, key_act)
         action = sample_actions(key_sample, out.logits)
         next_obs, env_state, reward, terminated, _ = jax.vmap(env.step_env)(
             jax.random.split(key_env, num_envs), env_state, action, env_params
         )
-        record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, out)
+        record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, out, key_act)
         return (env_state, next_obs, action, carry, alive & ~terminated), record
 
     init = (env_state, obs, first_action, carry, jnp.ones((num_envs,), bool))
     (env_state, obs, prev_action, carry, alive), records = jax.lax.scan(
         step, init, jax.random.split(key_steps, num_steps)
     )
-    obs_t, prev_t, actions, rewards, alive_t, terminated, tasks, out = records
-    _, final = policy.act(carry, obs, prev_action, jax.vmap(env.task)(env_state), key_final)
+    obs_t, prev_t, actions, rewards, alive_t, terminated, tasks, out, act_keys = records
+    task = jax.vmap(env.task)(env_state)
+    _, final = policy.act(carry, policy.encode(obs), prev_action, task, key_final)
     return Trajectory(
         obs=obs_t,
         prev_actions=prev_t,
@@ -127,4 +138,22 @@ def rollout(
         values=out.value,
         extras=out.extras,
         bootstrap_value=jnp.where(alive, final.value, 0.0),
+        act_keys=act_keys,
     )
+
+
+def replay(policy: Policy, trajectory: Trajectory) -> Trajectory:
+    """`trajectory` with the outputs `policy` gives on its steps: the same acts with the same keys,
+    but every observation encoded in one (T × N) batch and only `act` stepping through time.
+
+    Differentiating a replay of a stop-gradient rollout gives the rollout's own gradient, at the cost
+    of one more forward pass; it pays off when encoding dominates (images: batched convolutions).
+    """
+    encoded = policy.encode(trajectory.obs)
+
+    def step(carry, inputs):
+        return policy.act(carry, *inputs)
+
+    inputs = (encoded, trajectory.prev_actions, trajectory.tasks, trajectory.act_keys)
+    _, out = jax.lax.scan(step, policy.initial_carry(trajectory.num_episodes), inputs)
+    return trajectory._replace(logits=out.logits, values=out.value, extras=out.extras)

@@ -213,15 +213,27 @@ class GroupRun:
 
     def __post_init__(self):
         self._init = jax.jit(jax.vmap(self.trainer.init))
-        self._chunk = jax.jit(self._vmapped_chunk, static_argnums=3)
+        self._chunk = jax.jit(self._vmapped("chunk", None), static_argnums=3)
         self._done = jax.jit(jax.vmap(self.trainer.done))
         self.hparams = shard_runs(self.hparams)
+        # XLA's CPU backend runs convolution gradients inside a loop about 20x slower than outside
+        # one, so image runs step their updates from Python, one compiled update at a time.
+        self.stepwise = self.trainer.method.networks.image_obs
+        if self.stepwise:
+            self._training = jax.jit(jax.vmap(self.trainer.training))
+            self._update = jax.jit(self._vmapped("update"))
+            self._evaluation = jax.jit(self._vmapped("evaluation", 0))
 
-    def _vmapped_chunk(self, state: RunState, hparams: HParams, env_params: Any, num_evals: int):
-        # The env params are an argument, not constants: settings that differ only in their values
-        # compile to the same program (and hit the persistent compilation cache).
-        trainer = self.trainer.with_env_params(env_params)
-        return jax.vmap(trainer.chunk, in_axes=(0, 0, None))(state, hparams, num_evals)
+    def _vmapped(self, name: str, *extra_axes: int | None) -> Callable:
+        """Trainer.`name` vmapped over runs, with the env params as an argument, not constants:
+        settings that differ only in their values compile to the same program (and hit the
+        persistent compilation cache)."""
+
+        def run(state: RunState, hparams: HParams, env_params: Any, *extra: Any):
+            trainer = self.trainer.with_env_params(env_params)
+            return jax.vmap(getattr(trainer, name), in_axes=(0, 0, *extra_axes))(state, hparams, *extra)
+
+        return run
 
     @property
     def num_runs(self) -> int:
@@ -243,7 +255,14 @@ class GroupRun:
 
     def step(self) -> EvalRecord:
         env_params = self.trainer.method.problem.env_params
-        self.state, record = self._chunk(self.state, self.hparams, env_params, self.evals_per_chunk)
+        if self.stepwise:
+            valid = self._training(self.state)
+            for _ in range(self.trainer.eval_every):
+                self.state = self._update(self.state, self.hparams, env_params)
+            self.state, record = self._evaluation(self.state, self.hparams, env_params, valid)
+            record = jax.tree.map(lambda x: x[:, None], record)  # one evaluation: (runs, 1)
+        else:
+            self.state, record = self._chunk(self.state, self.hparams, env_params, self.evals_per_chunk)
         self.records.append(record)
         return record
 
@@ -301,7 +320,7 @@ def build_runs(
             every = eval_every or max(1, math.ceil(total_env_steps / steps_per_update / TARGET_EVALS))
             trainer = Trainer(method, total_env_steps, every, eval_episodes)
             values = [v for v in group.values for _ in range(seeds)]
-            chunk = evals_per_chunk if method.learns else 1
+            chunk = evals_per_chunk if method.learns and not method.networks.image_obs else 1
             runs[name].append(GroupRun(group, trainer, stack_hparams(values), seeds, chunk))
     return runs
 

@@ -115,24 +115,32 @@ class Trainer:
             diverged=state.diverged | (active & ~finite),
         )
 
+    def training(self, state: RunState) -> jax.Array:
+        """The run is within budget and finite: the evaluation after its next updates counts."""
+        return (state.env_steps < state.env_step_budget) & ~state.diverged
+
+    def evaluation(self, state: RunState, hparams: HParams, valid: jax.Array) -> tuple[RunState, EvalRecord]:
+        """Evaluate, and keep the snapshot (and its test score) if validation improved."""
+        val, test = self.evaluate(state.params, hparams, state.eval_key)
+        val, test = (jnp.where(state.diverged, jnp.nan, x) for x in (val, test))
+        improved = valid & (val > state.best_val)
+        state = state.replace(
+            best_val=jnp.where(improved, val, state.best_val),
+            test_at_best=jnp.where(improved, test, state.test_at_best),
+            best_params=_select(improved, state.params, state.best_params),
+        )
+        return state, EvalRecord(state.env_steps, val, test, valid)
+
     def chunk(self, state: RunState, hparams: HParams, num_evals: int) -> tuple[RunState, EvalRecord]:
         """`num_evals` periods of `eval_every` updates, each followed by an evaluation."""
 
         def period(state, _):
-            valid = (state.env_steps < state.env_step_budget) & ~state.diverged
+            valid = self.training(state)
             if self.method.learns:
                 state = jax.lax.scan(
                     lambda s, _: (self.update(s, hparams), None), state, None, self.eval_every
                 )[0]
-            val, test = self.evaluate(state.params, hparams, state.eval_key)
-            val, test = (jnp.where(state.diverged, jnp.nan, x) for x in (val, test))
-            improved = valid & (val > state.best_val)
-            state = state.replace(
-                best_val=jnp.where(improved, val, state.best_val),
-                test_at_best=jnp.where(improved, test, state.test_at_best),
-                best_params=_select(improved, state.params, state.best_params),
-            )
-            return state, EvalRecord(state.env_steps, val, test, valid)
+            return self.evaluation(state, hparams, valid)
 
         return jax.lax.scan(period, state, None, num_evals)
 

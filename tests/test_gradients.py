@@ -4,6 +4,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from importjax.config import HParams, Shape
@@ -80,3 +81,34 @@ def test_critic_loss_reaches_the_critic_only():
 def test_beta_zero_removes_term_c():
     norms = term_group_norms("import", hparams=HParams(beta=0.0))
     assert all(v == 0.0 for v in norms["C"].values())
+
+
+MAZE3D_TINY = (("width", 8), ("height", 6), ("max_steps_in_episode", 12), ("rho", 0.1))
+
+
+@pytest.mark.parametrize(
+    ("name", "family", "options"),
+    [
+        ("import", "bandit", BANDIT),
+        ("ts", "bandit", BANDIT),
+        ("ti", "cartpole", (("rho", 0.1),)),
+        ("import", "maze3d", MAZE3D_TINY),
+        ("ts", "maze3d", MAZE3D_TINY),
+    ],
+)
+def test_replayed_rollouts_give_the_rollouts_own_losses_and_gradients(name, family, options):
+    """Images train through a replay (a stop-gradient rollout, then batched encoding): same numbers."""
+    method = METHODS[name](make_problem(family, dict(options)), SHAPE)
+    params = method.init(jax.random.PRNGKey(0))
+    key = jax.random.PRNGKey(7)
+
+    def losses_and_grads(replay_rollouts):
+        method.replay_rollouts = replay_rollouts
+        loss = lambda p: sum(method.loss_terms(p, DEFAULTS, key)[0].values())  # noqa: E731
+        return jax.jit(jax.value_and_grad(loss))(params)
+
+    (direct_loss, direct_grads), (replay_loss, replay_grads) = losses_and_grads(False), losses_and_grads(True)
+    np.testing.assert_allclose(replay_loss, direct_loss, rtol=1e-4, atol=1e-5)
+    for a, b in zip(jax.tree.leaves(replay_grads), jax.tree.leaves(direct_grads), strict=True):
+        np.testing.assert_allclose(a, b, rtol=2e-3, atol=2e-5)
+    assert any(float(jnp.abs(g).sum()) > 0 for g in jax.tree.leaves(replay_grads))

@@ -67,8 +67,8 @@ def test_cartpole_env_steps_are_the_alive_steps_of_both_buffers():
     key = jax.random.PRNGKey(5)
     _, counted = method.loss_terms(params, HParams(), key)
     key_history, key_informed = jax.random.split(key)
-    history = method.collect(method.history_policy(params), key_history, 3)
-    informed = method.collect(method.informed_policy(params), key_informed, 3)
+    history = method.collect(method.history_policy, params, key_history, 3)
+    informed = method.collect(method.informed_policy, params, key_informed, 3)
     assert int(counted) == int(history.alive.sum() + informed.alive.sum())
     assert int(counted) < 6 * problem.num_steps  # random policies drop the pole early
 
@@ -77,14 +77,15 @@ def test_memory_resets_at_episode_start_only_not_at_task_changes():
     problem = make_problem("bandit", {"num_arms": 3, "rho": 0.5, "max_steps_in_episode": 30})
     method = METHODS["rnn"](problem, Shape(hidden_size=8, episodes_per_update=4))
     params = method.init(jax.random.PRNGKey(0))
-    trajectory = method.collect(method.history_policy(params), jax.random.PRNGKey(1), 4)
+    trajectory = method.collect(method.history_policy, params, jax.random.PRNGKey(1), 4)
     changed = jnp.any(trajectory.tasks[1:] != trajectory.tasks[:-1], -1)
     assert int(changed.sum()) > 10  # many task changes inside the episodes
 
     # Recompute z_t by the GRU recurrence from zeros: equal at every step, so no reset happened.
     def recurrence(hidden, step):
         prev_action, obs = step
-        hidden = method.networks.history_step(params, hidden, prev_action, obs)
+        state_embedding = method.networks.embed_state(params, "history_encoder", obs)
+        hidden = method.networks.history_step(params, hidden, prev_action, state_embedding)
         return hidden, hidden
 
     _, expected = jax.lax.scan(recurrence, jnp.zeros((4, 8)), (trajectory.prev_actions, trajectory.obs))
@@ -98,8 +99,8 @@ def test_hidden_state_at_episode_start_does_not_depend_on_the_previous_episode()
     problem = make_problem("bandit", TINY)
     method = METHODS["rnn"](problem, Shape(hidden_size=8, episodes_per_update=2))
     params = method.init(jax.random.PRNGKey(0))
-    a = method.collect(method.history_policy(params), jax.random.PRNGKey(1), 2)
-    b = method.collect(method.history_policy(params), jax.random.PRNGKey(2), 2)
+    a = method.collect(method.history_policy, params, jax.random.PRNGKey(1), 2)
+    b = method.collect(method.history_policy, params, jax.random.PRNGKey(2), 2)
     # First observation of every episode is the reset observation (reward 0): equal first memories.
     np.testing.assert_allclose(a.extras["history"][0], b.extras["history"][0])
 
@@ -174,8 +175,15 @@ def test_inverse_cdf_action_sampling_matches_the_softmax():
 def test_chunk_compiles_once_and_settings_differing_in_values_lower_to_the_same_program():
     def lowered_chunk(mu_max):
         sweep = importjax.Sweep.create(
-            "bandit", {**TINY, "mu_max": mu_max}, ["import"], seeds=1, total_env_steps=2000,
-            grid=SMALL, eval_every=5, eval_episodes=10, evals_per_chunk=2,
+            "bandit",
+            {**TINY, "mu_max": mu_max},
+            ["import"],
+            seeds=1,
+            total_env_steps=2000,
+            grid=SMALL,
+            eval_every=5,
+            eval_episodes=10,
+            evals_per_chunk=2,
         )
         ((_, run),) = sweep.group_runs
         run.start()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import jax
@@ -13,7 +14,7 @@ from importjax.config import HParams, Shape
 from importjax.losses import policy_gradient_loss
 from importjax.networks import Networks, Params
 from importjax.problems import Problem
-from importjax.rollout import Policy, StepOutput, Trajectory, rollout
+from importjax.rollout import Policy, StepOutput, Trajectory, replay, rollout
 
 LossTerms = dict[str, jax.Array]
 
@@ -42,6 +43,9 @@ class Method:
             hidden_size=shape.hidden_size,
             task_embedding_size=shape.task_embedding_size,
         )
+        # Image observations: roll out without gradients, then replay with batched convolutions
+        # (backpropagating through convolutions step by step is several times slower on CPU).
+        self.replay_rollouts = self.networks.image_obs
 
     # --- parameters -----------------------------------------------------------------------
     @property
@@ -69,10 +73,43 @@ class Method:
         raise NotImplementedError
 
     # --- shared pieces ------------------------------------------------------------------
-    def collect(self, policy: Policy, key: jax.Array, num_episodes: int) -> Trajectory:
-        """Training episodes of `policy` on the train split."""
+    def collect(
+        self, behaviour: Callable[[Params], Policy], params: Params, key: jax.Array, num_episodes: int
+    ) -> Trajectory:
+        """Training episodes of `behaviour(params)` on the train split, differentiable in `params`."""
         p = self.problem
-        return rollout(p.env, p.env_params, policy, key, num_episodes, p.num_steps)
+
+        def run(params):
+            return rollout(p.env, p.env_params, behaviour(params), key, num_episodes, p.num_steps)
+
+        if self.replay_rollouts:
+            return replay(behaviour(params), run(jax.lax.stop_gradient(params)))
+        return run(params)
+
+    @property
+    def state_readers(self) -> tuple[str, ...]:
+        """The groups that read s_t through their own block (the critic only when it is trained)."""
+        return ("policy_head", "critic") if self.problem.defaults.use_critic else ("policy_head",)
+
+    def encoder(self, params: Params, history: bool) -> Callable[[jax.Array], dict[str, jax.Array]]:
+        """Observations (any leading axes) to each reading group's block(s_t)."""
+        groups = ("history_encoder", *self.state_readers) if history else self.state_readers
+
+        def encode(obs):
+            return {g: self.networks.embed_state(params, g, obs) for g in groups}
+
+        return encode
+
+    def heads(
+        self, params: Params, encoded: dict[str, jax.Array], latent: jax.Array, extras: Any = ()
+    ) -> StepOutput:
+        """φ and V on the latent; V is zero (and unused) without a critic, as in REINFORCE."""
+        logits = self.networks.policy(params, encoded["policy_head"], latent)
+        if "critic" in encoded:
+            value = self.networks.value(params, encoded["critic"], latent)
+        else:
+            value = jnp.zeros(logits.shape[:-1])
+        return StepOutput(logits, value, extras)
 
     def a2c(self, trajectory: Trajectory, hparams: HParams, pg_weight: jax.Array | float = 1.0) -> jax.Array:
         return policy_gradient_loss(
@@ -92,26 +129,18 @@ class Method:
         """π_H: GRU over (a_{t−1}, s_t), then the policy head on the (embedded) history."""
         networks = self.networks
 
-        def act(hidden, obs, prev_action, task, key):
-            hidden = networks.history_step(params, hidden, prev_action, obs)
+        def act(hidden, encoded, prev_action, task, key):
+            hidden = networks.history_step(params, hidden, prev_action, encoded["history_encoder"])
             latent = self.history_embedding(params, hidden)
-            out = StepOutput(
-                networks.policy(params, obs, latent),
-                networks.value(params, obs, latent),
-                {"history": hidden, "latent": latent},
-            )
-            return hidden, out
+            return hidden, self.heads(params, encoded, latent, {"history": hidden, "latent": latent})
 
-        return Policy(lambda n: jnp.zeros((n, networks.hidden_size)), act)
+        return Policy(lambda n: jnp.zeros((n, networks.hidden_size)), act, self.encoder(params, True))
 
     def informed_policy(self, params: Params) -> Policy:
         """π_μ = φ ∘ f_μ, acting on the true task μ_t."""
         networks = self.networks
 
-        def act(carry, obs, prev_action, task, key):
-            latent = networks.apply(params, "task_embedding", task)
-            return carry, StepOutput(
-                networks.policy(params, obs, latent), networks.value(params, obs, latent)
-            )
+        def act(carry, encoded, prev_action, task, key):
+            return carry, self.heads(params, encoded, networks.apply(params, "task_embedding", task))
 
-        return Policy(lambda n: (), act)
+        return Policy(lambda n: (), act, self.encoder(params, False))

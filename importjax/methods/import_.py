@@ -29,8 +29,8 @@ class Import(Method):
     def loss_terms(self, params, hparams, key):
         key_history, key_informed = jax.random.split(key)
         history_episodes, informed_episodes = self.shape.split_episodes()
-        history = self.collect(self.history_policy(params), key_history, history_episodes)
-        informed = self.collect(self.informed_policy(params), key_informed, informed_episodes)
+        history = self.collect(self.history_policy, params, key_history, history_episodes)
+        informed = self.collect(self.informed_policy, params, key_informed, informed_episodes)
         task_embedding = jax.lax.stop_gradient(self.networks.apply(params, "task_embedding", history.tasks))
         distance = jnp.sum((history.extras["latent"] - task_embedding) ** 2, -1)
         terms = {

@@ -13,7 +13,7 @@ class Informed(Method):
         return self.shape.task_embedding_size
 
     def loss_terms(self, params, hparams, key):
-        trajectory = self.collect(self.informed_policy(params), key, self.shape.episodes_per_update)
+        trajectory = self.collect(self.informed_policy, params, key, self.shape.episodes_per_update)
         return {"B": self.a2c(trajectory, hparams)}, trajectory.env_steps()
 
     def test_policy(self, params, hparams):

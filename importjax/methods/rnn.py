@@ -8,7 +8,7 @@ class RNN(Method):
     groups = ("history_encoder", "policy_head", "critic")
 
     def loss_terms(self, params, hparams, key):
-        trajectory = self.collect(self.history_policy(params), key, self.shape.episodes_per_update)
+        trajectory = self.collect(self.history_policy, params, key, self.shape.episodes_per_update)
         return {"A": self.a2c(trajectory, hparams)}, trajectory.env_steps()
 
     def test_policy(self, params, hparams):

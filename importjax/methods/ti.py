@@ -14,7 +14,7 @@ class TaskInference(Method):
     value_keys = (*Method.value_keys, "beta")
 
     def loss_terms(self, params, hparams, key):
-        trajectory = self.collect(self.history_policy(params), key, self.shape.episodes_per_update)
+        trajectory = self.collect(self.history_policy, params, key, self.shape.episodes_per_update)
         belief = self.networks.belief(params, trajectory.extras["history"])
         log_likelihood = belief.log_prob(belief_target(self.networks.belief_kind, trajectory.tasks))
         terms = {

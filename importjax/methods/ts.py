@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from importjax.losses import episode_mean
 from importjax.methods.base import Method
 from importjax.networks import belief_sample_to_task, belief_target
-from importjax.rollout import Policy, StepOutput
+from importjax.rollout import Policy
 
 
 class ThompsonSampling(Method):
@@ -26,24 +26,21 @@ class ThompsonSampling(Method):
         networks = self.networks
         kind = networks.belief_kind
 
-        def act(hidden, obs, prev_action, task, key):
-            hidden = networks.history_step(params, hidden, prev_action, obs)
+        def act(hidden, encoded, prev_action, task, key):
+            hidden = networks.history_step(params, hidden, prev_action, encoded["history_encoder"])
             sample = jax.lax.stop_gradient(networks.belief(params, hidden).sample(seed=key))
             latent = networks.apply(
                 params, "task_embedding", belief_sample_to_task(kind, sample, networks.task_dim)
             )
-            out = StepOutput(
-                networks.policy(params, obs, latent), networks.value(params, obs, latent), {"history": hidden}
-            )
-            return hidden, out
+            return hidden, self.heads(params, encoded, latent, {"history": hidden})
 
-        return Policy(lambda n: jnp.zeros((n, networks.hidden_size)), act)
+        return Policy(lambda n: jnp.zeros((n, networks.hidden_size)), act, self.encoder(params, True))
 
     def loss_terms(self, params, hparams, key):
         key_sampling, key_informed = jax.random.split(key)
         sampling_episodes, informed_episodes = self.shape.split_episodes()
-        sampling = self.collect(self.sampling_policy(params), key_sampling, sampling_episodes)
-        informed = self.collect(self.informed_policy(params), key_informed, informed_episodes)
+        sampling = self.collect(self.sampling_policy, params, key_sampling, sampling_episodes)
+        informed = self.collect(self.informed_policy, params, key_informed, informed_episodes)
         belief = self.networks.belief(params, sampling.extras["history"])
         log_likelihood = belief.log_prob(belief_target(self.networks.belief_kind, sampling.tasks))
         terms = {"B": self.a2c(informed, hparams), "mle": -episode_mean(log_likelihood, sampling)}

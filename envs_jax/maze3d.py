@@ -1,0 +1,139 @@
+"""The two-goal maze seen in first person (the paper's Maze3d), rendered by ray casting in pure JAX.
+
+World, dynamics, rewards, scenarios and task are maze2d's (`MazeWorld`); only the observation differs:
+an (height, width, 4) image whose first three channels are the RGB view of the room's walls, the blue
+box on G1, the red box on G2 and the grey box on the sign cell, and whose fourth channel is the sign
+value (μ while the agent stands on the sign cell, else 0) in every pixel.
+
+The camera stands at the centre of the agent's cell, looking along its heading. Every column casts one
+horizontal ray; its hits with the room's walls and the three boxes are found analytically (slab tests),
+and every pixel shows the nearest surface its 3-D ray meets, or the floor or ceiling. Nothing loops over
+pixels, so thousands of frames render side by side under `vmap`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from gymnax.environments import spaces
+
+from envs_jax import core
+from envs_jax.maze2d import GOAL_1, GOAL_2, HALF_WIDTH, HEADING_STEPS, MazeState, MazeWorld
+
+ROOM_HALF_SIZE = HALF_WIDTH + 0.5  # walls enclose the 13 × 13 cells
+WALL_HEIGHT = 1.0
+BOX_HALF_SIZE = 0.4
+BOX_HEIGHT = 0.8
+EYE_HEIGHT = 0.45
+# RGB in [0, 1]: wall, G1 box, G2 box, sign box; then floor and ceiling.
+SURFACE_COLOURS = jnp.array(
+    [[0.80, 0.72, 0.55], [0.10, 0.25, 0.95], [0.95, 0.12, 0.10], [0.50, 0.50, 0.50]], jnp.float32
+)
+FLOOR_COLOUR = jnp.array([0.30, 0.27, 0.25], jnp.float32)
+CEILING_COLOUR = jnp.array([0.92, 0.92, 0.95], jnp.float32)
+FAR = 1e9  # "no hit"
+
+
+def _positive_inverse(direction: jax.Array) -> jax.Array:
+    """1 / direction, with exact zeros nudged: the ray origin never lies on a slab boundary."""
+    return 1.0 / jnp.where(direction == 0, 1e-9, direction)
+
+
+def render(
+    position: jax.Array,
+    heading: jax.Array,
+    box_centres: jax.Array,
+    width: int,
+    height: int,
+    field_of_view: float,
+) -> jax.Array:
+    """RGB view (height, width, 3) from `position` (cell coordinates) facing `heading` (0..3, N E S W)."""
+    forward = HEADING_STEPS[heading].astype(jnp.float32)
+    right = jnp.stack([forward[1], -forward[0]])
+    half_tangent = math.tan(field_of_view / 2)
+    column_tangents = half_tangent * ((jnp.arange(width) + 0.5) / width * 2 - 1)
+    # Horizontal ray of each column, with unit forward component: a hit at parameter s is at depth s.
+    directions = forward[None, :] + column_tangents[:, None] * right[None, :]  # (W, 2)
+    origin = position.astype(jnp.float32)
+    inverse = _positive_inverse(directions)
+
+    # Walls: where the ray leaves the room's square; the face axis (x or y) shades the wall.
+    walls = jnp.where(directions >= 0, ROOM_HALF_SIZE, -ROOM_HALF_SIZE)  # the wall each ray heads for
+    exits = (walls - origin[None, :]) * inverse  # (W, 2)
+    wall_depth = exits.min(-1)
+    wall_shade = jnp.where(exits[:, 0] < exits[:, 1], 0.8, 1.0)
+
+    # Boxes: slab test per box; a box containing the camera (the agent's own cell) is not seen.
+    near = (box_centres[None, :, :] - BOX_HALF_SIZE - origin) * inverse[:, None, :]  # (W, boxes, 2)
+    far = (box_centres[None, :, :] + BOX_HALF_SIZE - origin) * inverse[:, None, :]
+    entry = jnp.minimum(near, far).max(-1)
+    leave = jnp.maximum(near, far).min(-1)
+    box_depth = jnp.where((entry <= leave) & (entry > 0), entry, FAR)  # (W, boxes)
+
+    depths = jnp.concatenate([wall_depth[:, None], box_depth], 1)  # (W, surfaces)
+    tops = jnp.array([WALL_HEIGHT, BOX_HEIGHT, BOX_HEIGHT, BOX_HEIGHT], jnp.float32)
+    # Vertical tangent of each row (top to bottom), for square pixels.
+    row_tangents = half_tangent * height / width * (1 - (jnp.arange(height) + 0.5) / height * 2)
+    hit_heights = EYE_HEIGHT + row_tangents[:, None, None] * depths[None, :, :]  # (H, W, surfaces)
+    covered = (hit_heights >= 0) & (hit_heights <= tops) & (depths[None] < FAR)
+    visible_depth = jnp.where(covered, depths[None], FAR)
+    nearest = visible_depth.argmin(-1)  # (H, W)
+    seen = visible_depth.min(-1) < FAR
+
+    shade = jnp.where(nearest == 0, wall_shade[None, :], 1.0) / (1 + 0.04 * visible_depth.min(-1))
+    surface = SURFACE_COLOURS[nearest] * jnp.where(seen, shade, 1.0)[..., None]
+    background = jnp.where((row_tangents < 0)[:, None, None], FLOOR_COLOUR, CEILING_COLOUR)
+    return jnp.where(seen[..., None], surface, background)
+
+
+class Maze3d(MazeWorld):
+    """Observation (height, width, 4): the first-person RGB view and the sign channel."""
+
+    gymnax_id = "Maze3d-importjax"
+
+    def __init__(
+        self,
+        scenario: str = "A",
+        width: int = 32,
+        height: int = 24,
+        field_of_view_degrees: float = 90.0,
+        **param_options,
+    ):
+        for name, value in (("width", width), ("height", height)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 4:
+                raise core.TaskOptionError(f"{name}: got {value!r}, allowed: an integer >= 4 (pixels)")
+        fov = field_of_view_degrees
+        if isinstance(fov, bool) or not isinstance(fov, int | float) or not 0 < fov < 180:
+            raise core.TaskOptionError(f"field_of_view_degrees: got {fov!r}, allowed: a number in (0, 180)")
+        super().__init__(scenario, **param_options)
+        self.width, self.height = width, height
+        self.field_of_view = math.radians(fov)
+        self.box_centres = jnp.array([GOAL_1, GOAL_2, tuple(self.sign.tolist())], jnp.float32)
+
+    def render(self, state: MazeState) -> jax.Array:
+        """The RGB view (height, width, 3) of `state`, in [0, 1]."""
+        return render(
+            state.position, state.heading, self.box_centres, self.width, self.height, self.field_of_view
+        )
+
+    def get_obs(self, state, params=None, key=None):
+        sign = jnp.broadcast_to(self.sign_value(state), (self.height, self.width, 1))
+        return jnp.concatenate([self.render(state), sign], -1).astype(jnp.float32)
+
+    def observation_space(self, params=None):
+        return spaces.Box(-1.0, 1.0, (self.height, self.width, 4), jnp.float32)
+
+
+def save_frame(path: str | Path, frame: jax.Array, scale: int = 8) -> Path:
+    """Write the RGB channels of a Maze3d observation (height, width, ≥ 3) as a PNG, upscaled `scale`×."""
+    import matplotlib.image
+
+    rgb = np.clip(np.asarray(frame)[..., :3], 0, 1)
+    rgb = rgb.repeat(scale, 0).repeat(scale, 1)
+    path = Path(path)
+    matplotlib.image.imsave(path, rgb)
+    return path
