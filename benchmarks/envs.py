@@ -6,6 +6,8 @@ Each environment runs `--envs` copies vmapped inside one jitted `lax.scan` over 
 gymnax's auto-resetting `env.step`. Compile time is measured apart from run time (best of `--repeats`,
 run round-robin over the environments).
 Prints one JSON line per environment, then one line with the ratio of our cartpole to gymnax's.
+For maze3d (32 × 24 pixels by default) `frames_per_s` counts the first-person frames delivered; the
+auto-resetting step renders two per step (the next state's and the reset's), a rollout's `step_env` one.
 """
 
 from __future__ import annotations
@@ -99,6 +101,8 @@ def main(argv: list[str] | None = None) -> dict[str, dict]:
             "mean_reward": round(float(reward) / steps, 4),
             "device": jax.devices()[0].platform,
         }
+        if len(cases[name][0].observation_space(cases[name][1]).shape) == 3:
+            results[name]["frames_per_s"] = results[name]["steps_per_s"]
         print(json.dumps(results[name]), flush=True)
     if "cartpole" in results and "gymnax-cartpole" in results:
         ratio = results["cartpole"]["steps_per_s"] / results["gymnax-cartpole"]["steps_per_s"]

@@ -1,6 +1,6 @@
 """Scaling of the training step with the number of vmapped runs, at a small and a large envs-per-update.
 
-    python benchmarks/scaling.py            # writes benchmarks/scaling.json and benchmarks/scaling.png
+    python benchmarks/scaling.py   # writes benchmarks/scaling.{json,md,png}
 Per-run time should stay flat while the cores have slack, then grow linearly once they are saturated.
 """
 
@@ -10,6 +10,7 @@ import argparse
 import json
 from pathlib import Path
 
+import jax
 from throughput import measure
 
 HERE = Path(__file__).parent
@@ -32,7 +33,22 @@ def main() -> None:
             row["seconds_per_run_update"] = row["run_s"] / (runs * row["updates"])
             rows.append(row)
             print(json.dumps(row), flush=True)
+            jax.clear_caches()  # dozens of live CPU executables exhaust the JIT's memory mappings
     (HERE / "scaling.json").write_text(json.dumps(rows, indent=1) + "\n")
+    lines = [
+        "| envs/update | runs | env steps/s (all runs) | time per run-update (× 1 run) | compile s "
+        "| peak RSS MiB |",
+        "|---|---|---|---|---|---|",
+    ]
+    for envs in args.envs:
+        part = [r for r in rows if r["envs_per_update"] == envs]
+        for r in part:
+            relative = r["seconds_per_run_update"] / part[0]["seconds_per_run_update"]
+            lines.append(
+                f"| {envs} | {r['runs']} | {r['env_steps_per_s']:,} | {relative:.2f} | {r['compile_s']} "
+                f"| {r['peak_rss_mib']} |"
+            )
+    (HERE / "scaling.md").write_text("\n".join(lines) + "\n")
 
     import matplotlib
 

@@ -27,11 +27,13 @@ SCENARIOS = {
 }
 
 
-def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int) -> dict:
+def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, replay: bool = False) -> dict:
     family, options, method_name, hidden = SCENARIOS[scenario]
     problem = make_problem(family, options)
     shape = Shape(hidden_size=hidden, task_embedding_size=hidden, episodes_per_update=envs)
-    trainer = Trainer(METHODS[method_name](problem, shape), total_env_steps=2**31 - 1, eval_every=eval_every)
+    method = METHODS[method_name](problem, shape)
+    method.replay_rollouts = replay or method.replay_rollouts
+    trainer = Trainer(method, total_env_steps=2**31 - 1, eval_every=eval_every)
     hparams = stack_hparams([{}] * runs)
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(runs))
     state = jax.jit(jax.vmap(trainer.init))(keys, hparams)
@@ -48,6 +50,7 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int) 
         "scenario": scenario,
         "method": method_name,
         "envs_per_update": envs,
+        "replay": method.replay_rollouts,
         "runs": runs,
         "updates": num_evals * eval_every,
         "env_steps": steps,
@@ -65,9 +68,11 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=4, help="vmapped runs")
     parser.add_argument("--updates", type=int, default=40)
     parser.add_argument("--eval-every", type=int, default=40, help="updates between evaluations")
+    parser.add_argument("--replay", action="store_true", help="train through replayed rollouts")
     args = parser.parse_args()
     for scenario in SCENARIOS if args.scenario == "all" else [args.scenario]:
-        print(json.dumps(measure(scenario, args.envs, args.runs, args.updates, args.eval_every)), flush=True)
+        row = measure(scenario, args.envs, args.runs, args.updates, args.eval_every, args.replay)
+        print(json.dumps(row), flush=True)
 
 
 if __name__ == "__main__":

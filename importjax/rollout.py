@@ -8,11 +8,12 @@ which the environment applies inside its own step.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from envs_jax import TaskEnvironment
 
@@ -101,45 +102,79 @@ def rollout(
 
     `env_params` may be shared or batched over the N environments (e.g. a split per env).
     """
+    return rollout_together(env, env_params, [(policy, num_envs)], key, num_steps)[0]
+
+
+def rollout_together(
+    env: TaskEnvironment,
+    env_params: Any,
+    behaviours: Sequence[tuple[Policy, int]],
+    key: jax.Array,
+    num_steps: int,
+) -> list[Trajectory]:
+    """Roll out several policies side by side, each in its own `n` environments, in one scan.
+
+    One environment step serves every policy, so π_H's and π_μ's buffers of an IMPORT update cost one
+    loop, not two. Policy i acts with its own key, `fold_in(key, i)`, which its trajectory records.
+    """
+    sizes = [n for _, n in behaviours]
+    num_envs = sum(sizes)
+    starts = np.cumsum([0, *sizes])
+    rows = list(zip(starts[:-1], starts[1:], strict=True))  # each policy's environments
     env_params = batch_params(env_params, num_envs)
     key_reset, key_steps, key_final = jax.random.split(key, 3)
     obs, env_state = jax.vmap(env.reset_env)(jax.random.split(key_reset, num_envs), env_params)
-    carry = policy.initial_carry(num_envs)
-    first_action = jnp.full((num_envs,), -1, jnp.int32)
+
+    def act(carries, obs, prev_action, task, key):
+        """Every policy on its own rows; returns the new carries and one StepOutput per policy."""
+        results = [
+            policy.act(
+                carry, policy.encode(obs[a:b]), prev_action[a:b], task[a:b], jax.random.fold_in(key, i)
+            )
+            for i, ((policy, _), carry, (a, b)) in enumerate(zip(behaviours, carries, rows, strict=True))
+        ]
+        return tuple(carry for carry, _ in results), tuple(out for _, out in results)
 
     def step(loop, key):
-        env_state, obs, prev_action, carry, alive = loop
+        env_state, obs, prev_action, carries, alive = loop
         key_act, key_sample, key_env = jax.random.split(key, 3)
         task = jax.vmap(env.task)(env_state)
-        carry, out = policy.act(carry, policy.encode(obs), prev_action, task, key_act)
-        action = sample_actions(key_sample, out.logits)
+        carries, outs = act(carries, obs, prev_action, task, key_act)
+        action = sample_actions(key_sample, jnp.concatenate([out.logits for out in outs]))
         next_obs, env_state, reward, terminated, _ = jax.vmap(env.step_env)(
             jax.random.split(key_env, num_envs), env_state, action, env_params
         )
-        record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, out, key_act)
-        return (env_state, next_obs, action, carry, alive & ~terminated), record
+        record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, outs, key_act)
+        return (env_state, next_obs, action, carries, alive & ~terminated), record
 
-    init = (env_state, obs, first_action, carry, jnp.ones((num_envs,), bool))
-    (env_state, obs, prev_action, carry, alive), records = jax.lax.scan(
+    carries = tuple(policy.initial_carry(n) for policy, n in behaviours)
+    first_action = jnp.full((num_envs,), -1, jnp.int32)
+    init = (env_state, obs, first_action, carries, jnp.ones((num_envs,), bool))
+    (env_state, obs, prev_action, carries, alive), records = jax.lax.scan(
         step, init, jax.random.split(key_steps, num_steps)
     )
-    obs_t, prev_t, actions, rewards, alive_t, terminated, tasks, out, act_keys = records
-    task = jax.vmap(env.task)(env_state)
-    _, final = policy.act(carry, policy.encode(obs), prev_action, task, key_final)
-    return Trajectory(
-        obs=obs_t,
-        prev_actions=prev_t,
-        actions=actions,
-        rewards=rewards,
-        alive=alive_t,
-        terminated=terminated,
-        tasks=tasks,
-        logits=out.logits,
-        values=out.value,
-        extras=out.extras,
-        bootstrap_value=jnp.where(alive, final.value, 0.0),
-        act_keys=act_keys,
-    )
+    *per_env, outs, act_keys = records
+    _, finals = act(carries, obs, prev_action, jax.vmap(env.task)(env_state), key_final)
+    trajectories = []
+    for i, (out, final, (a, b)) in enumerate(zip(outs, finals, rows, strict=True)):
+        obs_t, prev_t, actions, rewards, alive_t, terminated, tasks = (x[:, a:b] for x in per_env)
+        trajectories.append(
+            Trajectory(
+                obs=obs_t,
+                prev_actions=prev_t,
+                actions=actions,
+                rewards=rewards,
+                alive=alive_t,
+                terminated=terminated,
+                tasks=tasks,
+                logits=out.logits,
+                values=out.value,
+                extras=out.extras,
+                bootstrap_value=jnp.where(alive[a:b], final.value, 0.0),
+                act_keys=jax.vmap(lambda k, i=i: jax.random.fold_in(k, i))(act_keys),
+            )
+        )
+    return trajectories
 
 
 def replay(policy: Policy, trajectory: Trajectory) -> Trajectory:

@@ -145,7 +145,11 @@ def test_task_change_rate_equals_rho(family):
     out = jax.tree.map(np.asarray, rollout(jax.random.PRNGKey(0), batched(params, len(RHOS), rho=RHOS)))
     trials = num_envs * num_steps
     # Collisions: a new maze task equals the old one w.p. 1/2, a cartpole-task id w.p. 1/R.
-    same = {"maze2d": 0.5, "maze3d": 0.5, "cartpole-task": 1 / env.num_train_tasks if family == "cartpole-task" else 0.0}
+    same = {
+        "maze2d": 0.5,
+        "maze3d": 0.5,
+        "cartpole-task": 1 / env.num_train_tasks if family == "cartpole-task" else 0.0,
+    }
     for i, rho in enumerate(RHOS):
         changed, done, differs = out["changed"][i], out["done"][i], out["differs"][i]
         assert binomial_ok(int(changed.sum()), trials, rho), (rho, changed.mean())
@@ -373,7 +377,14 @@ def test_gymnax_make_and_step_api(family):
 
     # Truncation at T: the step that reaches T truncates and auto-resets.
     T = params.max_steps_in_episode
-    expected_T = {"bandit": 100, "cartpole": 100, "cartpole-task": 100, "acrobot": 500, "maze2d": 100, "maze3d": 100}
+    expected_T = {
+        "bandit": 100,
+        "cartpole": 100,
+        "cartpole-task": 100,
+        "acrobot": 500,
+        "maze2d": 100,
+        "maze3d": 100,
+    }
     assert expected_T[family] == T
     obs, new_state, reward, terminated, truncated, info = env.step(
         jax.random.PRNGKey(2), state.replace(time=T - 1), jnp.int32(0), params

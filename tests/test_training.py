@@ -66,9 +66,10 @@ def test_cartpole_env_steps_are_the_alive_steps_of_both_buffers():
     params = method.init(jax.random.PRNGKey(0))
     key = jax.random.PRNGKey(5)
     _, counted = method.loss_terms(params, HParams(), key)
-    key_history, key_informed = jax.random.split(key)
-    history = method.collect(method.history_policy, params, key_history, 3)
-    informed = method.collect(method.informed_policy, params, key_informed, 3)
+    history, informed = method.collect_together(
+        [(method.history_policy, 3), (method.informed_policy, 3)], params, key
+    )
+    assert history.num_episodes == informed.num_episodes == 3
     assert int(counted) == int(history.alive.sum() + informed.alive.sum())
     assert int(counted) < 6 * problem.num_steps  # random policies drop the pole early
 

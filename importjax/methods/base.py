@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
 import jax
@@ -14,7 +14,7 @@ from importjax.config import HParams, Shape
 from importjax.losses import policy_gradient_loss
 from importjax.networks import Networks, Params
 from importjax.problems import Problem
-from importjax.rollout import Policy, StepOutput, Trajectory, replay, rollout
+from importjax.rollout import Policy, StepOutput, Trajectory, replay, rollout_together
 
 LossTerms = dict[str, jax.Array]
 
@@ -77,14 +77,22 @@ class Method:
         self, behaviour: Callable[[Params], Policy], params: Params, key: jax.Array, num_episodes: int
     ) -> Trajectory:
         """Training episodes of `behaviour(params)` on the train split, differentiable in `params`."""
+        return self.collect_together([(behaviour, num_episodes)], params, key)[0]
+
+    def collect_together(
+        self, behaviours: Sequence[tuple[Callable[[Params], Policy], int]], params: Params, key: jax.Array
+    ) -> list[Trajectory]:
+        """Episodes of several behaviours (π_H's and π_μ's buffers) rolled out side by side in one scan."""
         p = self.problem
 
         def run(params):
-            return rollout(p.env, p.env_params, behaviour(params), key, num_episodes, p.num_steps)
+            policies = [(behaviour(params), n) for behaviour, n in behaviours]
+            return rollout_together(p.env, p.env_params, policies, key, p.num_steps)
 
-        if self.replay_rollouts:
-            return replay(behaviour(params), run(jax.lax.stop_gradient(params)))
-        return run(params)
+        if not self.replay_rollouts:
+            return run(params)
+        frozen = run(jax.lax.stop_gradient(params))
+        return [replay(behaviour(params), t) for (behaviour, _), t in zip(behaviours, frozen, strict=True)]
 
     @property
     def state_readers(self) -> tuple[str, ...]:

@@ -27,10 +27,10 @@ class Import(Method):
         return self.networks.apply(params, "history_embedding", history)
 
     def loss_terms(self, params, hparams, key):
-        key_history, key_informed = jax.random.split(key)
         history_episodes, informed_episodes = self.shape.split_episodes()
-        history = self.collect(self.history_policy, params, key_history, history_episodes)
-        informed = self.collect(self.informed_policy, params, key_informed, informed_episodes)
+        history, informed = self.collect_together(
+            [(self.history_policy, history_episodes), (self.informed_policy, informed_episodes)], params, key
+        )
         task_embedding = jax.lax.stop_gradient(self.networks.apply(params, "task_embedding", history.tasks))
         distance = jnp.sum((history.extras["latent"] - task_embedding) ** 2, -1)
         terms = {

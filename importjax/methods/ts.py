@@ -37,10 +37,12 @@ class ThompsonSampling(Method):
         return Policy(lambda n: jnp.zeros((n, networks.hidden_size)), act, self.encoder(params, True))
 
     def loss_terms(self, params, hparams, key):
-        key_sampling, key_informed = jax.random.split(key)
         sampling_episodes, informed_episodes = self.shape.split_episodes()
-        sampling = self.collect(self.sampling_policy, params, key_sampling, sampling_episodes)
-        informed = self.collect(self.informed_policy, params, key_informed, informed_episodes)
+        sampling, informed = self.collect_together(
+            [(self.sampling_policy, sampling_episodes), (self.informed_policy, informed_episodes)],
+            params,
+            key,
+        )
         belief = self.networks.belief(params, sampling.extras["history"])
         log_likelihood = belief.log_prob(belief_target(self.networks.belief_kind, sampling.tasks))
         terms = {"B": self.a2c(informed, hparams), "mle": -episode_mean(log_likelihood, sampling)}

@@ -1,0 +1,72 @@
+"""Memory of one full paper grid on one bandit setting: every method, the paper's Table 5 grid, 3 seeds.
+
+    python benchmarks/memory.py [--num-arms 10] [--run]
+
+For every (method, shape) group, XLA's memory analysis of its compiled chunk (arguments, outputs and
+temporaries); with --run, also one chunk of every group, and the process's peak resident memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+
+import jax
+
+import importjax
+from importjax.presets import PAPER_GRID, PRESETS
+
+GIB = 2**30
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--num-arms", type=int, default=10)
+    parser.add_argument("--run", action="store_true", help="also run one chunk of every group")
+    args = parser.parse_args()
+    options = {"num_arms": args.num_arms, "mu_max": 0.9, "mu_min": 0.1, "rho": 0.05}
+    methods = PRESETS["table1"].methods
+    sweep = importjax.Sweep.create(
+        "bandit", options, methods, seeds=3, total_env_steps=40_000_000, grid=PAPER_GRID
+    )
+    sweep.start()
+    states_bytes = sum(x.nbytes for _, run in sweep.group_runs for x in jax.tree.leaves(run.state))
+    worst = 0
+    for name, run in sweep.group_runs:
+        env_params = run.trainer.method.problem.env_params
+        started = time.perf_counter()
+        compiled = run._chunk.lower(run.state, run.hparams, env_params, run.evals_per_chunk).compile()
+        memory = compiled.memory_analysis()
+        total = memory.argument_size_in_bytes + memory.output_size_in_bytes + memory.temp_size_in_bytes
+        worst = max(worst, total)
+        row = {
+            "method": name,
+            "runs": run.num_runs,
+            "shape": str(run.group.shape),
+            "compile_s": round(time.perf_counter() - started, 1),
+            "arguments_gib": round(memory.argument_size_in_bytes / GIB, 3),
+            "temporaries_gib": round(memory.temp_size_in_bytes / GIB, 3),
+            "chunk_total_gib": round(total / GIB, 3),
+        }
+        if args.run:
+            started = time.perf_counter()
+            run.step()
+            jax.block_until_ready(run.state)
+            row["chunk_run_s"] = round(time.perf_counter() - started, 1)
+        print(json.dumps(row), flush=True)
+        jax.clear_caches()
+    summary = {
+        "groups": len(sweep.group_runs),
+        "runs": sum(run.num_runs for _, run in sweep.group_runs),
+        "all_train_states_gib": round(states_bytes / GIB, 3),
+        "largest_chunk_gib": round(worst / GIB, 3),
+        "bound_gib": round((states_bytes + worst) / GIB, 3),  # groups run one after another
+        "peak_rss_gib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20, 3),
+    }
+    print(json.dumps(summary), flush=True)
+
+
+if __name__ == "__main__":
+    main()
