@@ -24,7 +24,7 @@ import envs_jax
 
 
 def build_rollout(env, params, num_envs: int, num_steps: int):
-    """A jitted function key -> summed reward of a random-policy rollout of `num_envs` envs."""
+    """A jitted function key -> summed reward, episode ends and observations of a random rollout."""
     num_actions = env.num_actions
     reset = jax.vmap(env.reset, in_axes=(0, None))
     step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
@@ -37,13 +37,14 @@ def build_rollout(env, params, num_envs: int, num_steps: int):
             state, key = carry
             key, key_action, key_step = jax.random.split(key, 3)
             actions = jax.random.randint(key_action, (num_envs,), 0, num_actions)
-            _, state, reward, terminated, truncated, _ = step(
+            obs, state, reward, terminated, truncated, _ = step(
                 jax.random.split(key_step, num_envs), state, actions, params
             )
-            return (state, key), (reward.sum(), (terminated | truncated).sum())
+            # The observations are summed and returned, so XLA cannot skip them (e.g. maze3d's frames).
+            return (state, key), (reward.sum(), (terminated | truncated).sum(), obs.sum())
 
-        _, (rewards, dones) = jax.lax.scan(body, (state, key_loop), None, length=num_steps)
-        return rewards.sum(), dones.sum()
+        _, (rewards, dones, obs_sums) = jax.lax.scan(body, (state, key_loop), None, length=num_steps)
+        return rewards.sum(), dones.sum(), obs_sums.sum()
 
     return jax.jit(rollout)
 
@@ -57,7 +58,7 @@ def compile_rollout(env, params, num_envs: int, num_steps: int):
 
 def time_run(compiled, seed: int):
     start = time.perf_counter()
-    reward, dones = jax.block_until_ready(compiled(jax.random.PRNGKey(seed)))
+    reward, dones, _ = jax.block_until_ready(compiled(jax.random.PRNGKey(seed)))
     return time.perf_counter() - start, reward, dones
 
 

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 from importjax.config import Shape, stack_hparams
 from importjax.methods import METHODS
 from importjax.problems import make_problem
+from importjax.sweep import init_runs
 from importjax.train import Trainer
 
 SCENARIOS = {
@@ -36,7 +37,7 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
     trainer = Trainer(method, total_env_steps=2**31 - 1, eval_every=eval_every)
     hparams = stack_hparams([{}] * runs)
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(runs))
-    state = jax.jit(jax.vmap(trainer.init))(keys, hparams)
+    state = init_runs(jax.jit(trainer.init), keys, hparams)
     chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, 0, None)), static_argnums=2)
     num_evals = max(1, updates // eval_every)
     started = time.perf_counter()
@@ -46,6 +47,12 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
     jax.block_until_ready(records)
     finished = time.perf_counter()
     steps = int(final.env_steps.sum())
+    # One evaluation (100 validation + 100 test episodes per run) timed alone: its share of the run.
+    evaluate = jax.jit(jax.vmap(trainer.evaluate)).lower(final.params, hparams, final.eval_key).compile()
+    jax.block_until_ready(evaluate(final.params, hparams, final.eval_key))
+    eval_started = time.perf_counter()
+    jax.block_until_ready(evaluate(final.params, hparams, final.eval_key))
+    eval_s = time.perf_counter() - eval_started
     return {
         "scenario": scenario,
         "method": method_name,
@@ -57,6 +64,8 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
         "compile_s": round(compiled_at - started, 2),
         "run_s": round(finished - compiled_at, 3),
         "env_steps_per_s": round(steps / (finished - compiled_at)),
+        "eval_s": round(eval_s, 3),
+        "eval_share": round(num_evals * eval_s / (finished - compiled_at), 3),
         "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024),
     }
 

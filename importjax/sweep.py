@@ -212,7 +212,7 @@ class GroupRun:
     records: list[EvalRecord] = dataclasses.field(default_factory=list)
 
     def __post_init__(self):
-        self._init = jax.jit(jax.vmap(self.trainer.init))
+        self._init = jax.jit(self.trainer.init)
         self._chunk = jax.jit(self._vmapped("chunk", None), static_argnums=3)
         self._done = jax.jit(jax.vmap(self.trainer.done))
         self.hparams = shard_runs(self.hparams)
@@ -245,7 +245,7 @@ class GroupRun:
         return shard_runs(jax.vmap(jax.random.PRNGKey)(seeds))
 
     def start(self) -> None:
-        self.state = self._init(self.keys, self.hparams)
+        self.state = shard_runs(init_runs(self._init, self.keys, self.hparams))
         self.records = []
 
     @property
@@ -277,6 +277,16 @@ class GroupRun:
                 for f in EvalRecord._fields
             )
         )
+
+
+def init_runs(init: Callable[[jax.Array, HParams], RunState], keys: jax.Array, hparams: HParams) -> RunState:
+    """`init` (jitted, one run) for each row of `keys` and `hparams`, stacked along a run axis.
+
+    One run at a time: on a 2-core CPU the vmapped init of 8 or more runs wedged XLA's client
+    (every thread in futex_wait, forever) about half the time; init is cheap either way.
+    """
+    states = [init(keys[i], jax.tree.map(lambda x, i=i: x[i], hparams)) for i in range(len(keys))]
+    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *states)
 
 
 def padded_size(num_runs: int) -> int:

@@ -122,3 +122,13 @@ def test_an_interrupted_write_leaves_the_previous_file_intact(tmp_path, monkeypa
     assert target.read_text() == "previous"
     assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]  # no temporary file left behind
     shutil.rmtree(tmp_path / "none", ignore_errors=True)
+
+
+def test_result_files_get_the_usual_permissions(tmp_path):
+    target = tmp_path / "table.md"
+    previous = os.umask(0o022)
+    try:
+        write_atomic(target, "| a |")
+    finally:
+        os.umask(previous)
+    assert target.stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
