@@ -15,8 +15,8 @@ import tyro
 
 from envs_jax import TaskOptionError
 from importjax.presets import PRESETS
-from importjax.report import env_title, plot_curves, read_curves, table_markdown, write_atomic
-from importjax.runs import prepare_directory, run_sweep
+from importjax.report import env_title, plot_curves, read_curves, table_markdown, write_atomic, write_results
+from importjax.runs import PARTIAL, prepare_directory, restore_partial, run_sweep
 from importjax.sweep import Sweep, SweepError
 
 USAGE_ERROR = 2
@@ -238,21 +238,6 @@ def reproduce(
     if budget not in ("quick", "paper") and not (budget.isdigit() and int(budget) > 0):
         raise SweepError(f"--budget: got {budget!r}, allowed: quick, paper or a positive number of env steps")
     spec = PRESETS[preset]
-    total_env_steps, grid = spec.budget(budget)
-
-    def plan_setting(setting):
-        return Sweep.create(
-            setting.env,
-            setting.options,
-            spec.methods,
-            seeds,
-            total_env_steps,
-            grid,
-            eval_episodes=eval_episodes,
-        )
-
-    for setting in spec.settings:  # every setting is validated before anything runs
-        plan_setting(setting)
     config = {
         "command": "reproduce",
         "preset": preset,
@@ -260,6 +245,12 @@ def reproduce(
         "seeds": seeds,
         "eval_episodes": eval_episodes,
     }
+
+    def setting_config(setting) -> dict[str, Any]:
+        return {**config, "setting": setting.name, "env": setting.env, "env_options": setting.options}
+
+    for setting in spec.settings:  # every setting is validated before anything runs
+        planned_sweep(setting_config(setting))
     _check_positive("checkpoint_every", checkpoint_every)
     out = prepare_directory(out or Path("runs") / f"{preset}-{budget}", config, resume)
     out.mkdir(parents=True, exist_ok=True)
@@ -270,16 +261,10 @@ def reproduce(
         directory = out / slug(setting.name)
         if (directory / "summary.json").is_file():
             continue  # finished before an interruption
-        setting_config = {
-            **config,
-            "setting": setting.name,
-            "env": setting.env,
-            "env_options": setting.options,
-        }
         _run(
-            plan_setting(setting),
+            planned_sweep(setting_config(setting)),
             directory,
-            setting_config,
+            setting_config(setting),
             resume and directory.exists(),
             checkpoint_every,
             setting.name,
@@ -292,6 +277,29 @@ def reproduce(
     table = render_reproduction(out, preset)
     print(table)
     print(f"{preset} ({budget}) took {time.perf_counter() - started:.0f} s; results in {out}/")
+
+
+def planned_sweep(config: dict[str, Any]) -> Sweep:
+    """The sweep a run directory's config.json describes (a `sweep` run, or one setting of `reproduce`)."""
+    if config["command"] == "sweep":
+        keys = ("env", "env_options", "methods", "seeds", "total_env_steps", "grid", "eval_every")
+        return Sweep.create(
+            *(config[k] for k in keys),
+            eval_episodes=config["eval_episodes"],
+            evals_per_chunk=config["evals_per_chunk"],
+        )
+    spec = PRESETS[config["preset"]]
+    setting = next(s for s in spec.settings if s.name == config["setting"])
+    total_env_steps, grid = spec.budget(config["budget"])
+    return Sweep.create(
+        setting.env,
+        setting.options,
+        spec.methods,
+        config["seeds"],
+        total_env_steps,
+        grid,
+        eval_episodes=config["eval_episodes"],
+    )
 
 
 def slug(name: str) -> str:
@@ -312,10 +320,26 @@ def render_reproduction(out: Path, preset: str) -> str:
 
 
 def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
-    """Re-render table.md of a run (or reproduction) directory from its summary.json files, and print it."""
+    """Re-render table.md of a run (or reproduction) directory from its summary.json files, and print it.
+
+    A run that has not finished (interrupted, or still going) gets its results so far, from its latest
+    checkpoint, written to DIRECTORY/partial/; the run itself is left as it is and can be resumed.
+    """
     config = _read_config(directory)
-    if config.get("command") == "reproduce":
+    if config.get("command") == "reproduce" and "setting" not in config:
         print(render_reproduction(directory, config["preset"]))
+        return
+    if not (directory / "summary.json").is_file():
+        sweep = planned_sweep(config)
+        chunks = restore_partial(directory, sweep)
+        if chunks == 0:
+            raise SweepError(f"directory: {str(directory)!r} has no checkpoint yet; allowed: a run with one")
+        reached = min(int(np.asarray(run.state.env_steps).min()) for _, run in sweep.group_runs)
+        name = config.get("setting") or env_title({"name": config["env"], **config["env_options"]})
+        title = f"{name}, unfinished: {reached:,} of {sweep.total_env_steps:,} env steps"
+        write_results(directory / PARTIAL, sweep.result(), title)
+        print((directory / PARTIAL / "table.md").read_text())
+        print(f"results so far in {directory / PARTIAL}/")
         return
     summary = json.loads((directory / "summary.json").read_text())
     table = table_markdown({env_title(summary["env"]): summary})

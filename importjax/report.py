@@ -161,6 +161,7 @@ def plot_curves(path: Path, summary: dict[str, Any], rows: list[dict[str, Any]],
 def write_results(directory: Path, result, title: str = "") -> dict[str, Any]:
     """curves.csv, summary.json, table.md and curves.png of a finished sweep; returns the summary."""
     directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
     summary = result.summary()
     rows = result.curve_rows()
     write_atomic(directory / "curves.csv", curves_csv(rows))

@@ -15,6 +15,7 @@ from importjax.sweep import Sweep, SweepError, SweepResult
 
 CONFIG_FILE = "config.json"
 CHECKPOINTS = "checkpoints"
+PARTIAL = "partial"
 
 
 def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
@@ -79,6 +80,21 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep) -> int:
         sweep.load_state_tree(restored["states"], restored["records"])
         return int(restored["progress"]["chunk"])
     return 0
+
+
+def restore_partial(out: Path, sweep: Sweep) -> int:
+    """Load an unfinished run's latest checkpoint into `sweep` (read only); returns its chunk count."""
+    if not (Path(out) / CHECKPOINTS).is_dir():
+        return 0
+    options = ocp.CheckpointManagerOptions(
+        read_only=True, create=False, max_to_keep=None, save_interval_steps=0
+    )
+    manager = ocp.CheckpointManager((Path(out) / CHECKPOINTS).absolute(), options=options)
+    sweep.start()
+    try:
+        return restore_latest(manager, sweep)
+    finally:
+        manager.close()
 
 
 def run_sweep(

@@ -86,6 +86,15 @@ def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path):
     )
     assert run_sweep(Sweep.create(**kwargs), stopped, config, stop_after=1) is None
     assert not (stopped / "summary.json").exists()
+    main(["report", str(stopped)])  # the results so far go to partial/, the run stays resumable
+    assert not (stopped / "summary.json").exists()
+    with open(stopped / "partial" / "curves.csv") as f:
+        partial_rows = list(csv.DictReader(f))
+    with open(full / "curves.csv") as f:
+        full_rows = list(csv.DictReader(f))
+    assert partial_rows and len(partial_rows) < len(full_rows)
+    assert all(row in full_rows for row in partial_rows)
+    assert "unfinished" in (stopped / "partial" / "table.md").read_text()
     run_cli("--total-env-steps", "2000", "--out", str(stopped), "--resume")
     for name in ("summary.json", "curves.csv", "table.md"):
         assert (full / name).read_text() == (stopped / name).read_text()
