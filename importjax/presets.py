@@ -5,8 +5,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-# The paper's Table 5 grid, shared by every environment.
+# The paper's Table 5 grid, shared by every environment; its batch size bs = 4 is M, episodes per update.
 PAPER_GRID = {
+    "episodes_per_update": [4],
     "lr": [1e-3, 3e-3],
     "entropy_coef": [1e-1, 1e-2, 1e-3],
     "critic_coef": [1.0, 1e-1, 1e-2],

@@ -9,6 +9,7 @@ import orbax.checkpoint as ocp
 import pytest
 
 from importjax.cli import main
+from importjax.presets import PRESETS
 from importjax.runs import run_sweep
 from importjax.sweep import Sweep
 
@@ -210,3 +211,14 @@ def test_reproduce_a_preset_end_to_end(tmp_path, capsys):
     assert "IMPORT(β>0)" in capsys.readouterr().out
     assert (out / "scenario_A" / "summary.json").is_file() and (out / "table.md").is_file()
     main(["report", str(out)])
+
+
+def test_the_paper_budget_plans_the_papers_table5_grid():
+    spec = PRESETS["table2"]
+    total_env_steps, grid = spec.budget("paper")
+    sweep = Sweep.create("cartpole", {"rho": 0.05}, spec.methods, 3, total_env_steps, grid)
+    configs = {name: configs for name, (configs, _) in sweep.planned.items()}
+    assert total_env_steps == 10**7
+    assert len(configs["import"]) == 2 * 3 * 3 * 4 * 2  # η, λ_h, λ_c, β, λ: the paper's 144
+    assert len(configs["rnn"]) == 2 * 3 * 3
+    assert all(c["episodes_per_update"] == 4 for cs in configs.values() for c in cs)  # bs = 4
