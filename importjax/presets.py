@@ -14,7 +14,10 @@ PAPER_GRID = {
     "beta": [1.0, 1e-1, 1e-2, 1e-3],
     "informed_fraction": [0.5, 0.75],
 }
-QUICK_GRID = {"lr": [3e-3]}
+# One configuration: the paper's M = 4 and η = 3e-3, the sweep's defaults otherwise. Per env step, M = 4
+# learns faster than the sweep's default M = 32 (acrobot, ρ = 0.05, 4e5 steps: TI -268 vs -371, informed
+# -288 vs -368).
+QUICK_GRID = {"lr": [3e-3], "episodes_per_update": [4]}
 
 
 @dataclasses.dataclass(frozen=True)
