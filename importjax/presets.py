@@ -37,14 +37,15 @@ class Preset:
     paper_env_steps: int
     quick_env_steps: int
     grid: dict[str, list[float]]  # the paper's grid for this table
+    quick_grid: dict[str, list[float]] = dataclasses.field(default_factory=lambda: QUICK_GRID)
 
     def budget(self, budget: str | int) -> tuple[int, dict[str, list[float]]]:
         """(total env steps, grid) for `quick`, `paper`, or an env-step count (with the quick grid)."""
         if budget == "paper":
             return self.paper_env_steps, self.grid
         if budget == "quick":
-            return self.quick_env_steps, QUICK_GRID
-        return int(budget), QUICK_GRID
+            return self.quick_env_steps, self.quick_grid
+        return int(budget), self.quick_grid
 
 
 def _bandit(k: int, mu_max: float, paper: dict[str, tuple[float, float]]) -> Setting:
@@ -86,6 +87,10 @@ TABLE4 = {
 }
 
 MAZE_GRID = {**PAPER_GRID, "hidden_size": [16, 32], "task_embedding_size": [4, 8]}
+# REINFORCE on the sparse maze needs the small entropy bonus: maze2d A, 1e6 steps, IMPORT (η = 3e-3,
+# β = 0.1, M = 4) reaches best validation returns 0.48 and 0.88 (2 seeds) with λ_h = 1e-3, 0.05 and 0.03
+# with λ_h = 1e-2.
+MAZE_QUICK_GRID = {**QUICK_GRID, "entropy_coef": [1e-3]}
 
 PRESETS = {
     p.name: p
@@ -149,6 +154,7 @@ PRESETS = {
                 paper_env_steps=10_000_000,
                 quick_env_steps=300_000 if maze == "maze2d" else 50_000,
                 grid=MAZE_GRID,
+                quick_grid=MAZE_QUICK_GRID,
             )
             for maze in ("maze2d", "maze3d")
             for s in ("A", "B")

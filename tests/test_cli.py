@@ -222,3 +222,11 @@ def test_the_paper_budget_plans_the_papers_table5_grid():
     assert len(configs["import"]) == 2 * 3 * 3 * 4 * 2  # η, λ_h, λ_c, β, λ: the paper's 144
     assert len(configs["rnn"]) == 2 * 3 * 3
     assert all(c["episodes_per_update"] == 4 for cs in configs.values() for c in cs)  # bs = 4
+
+
+def test_quick_budgets_use_the_papers_batch_size_and_the_mazes_a_small_entropy_bonus():
+    assert PRESETS["table3"].budget("quick")[1] == {"lr": [3e-3], "episodes_per_update": [4]}
+    assert PRESETS["maze2d-b"].budget("50000") == (
+        50000,
+        {**PRESETS["table3"].budget("quick")[1], "entropy_coef": [1e-3]},
+    )
