@@ -1,0 +1,81 @@
+"""How maze episodes end, per method: right goal, wrong goal, or time out, and how often the sign is seen.
+
+    python experiments/maze_outcomes.py RUN_DIR [--episodes 1000]
+
+RUN_DIR is a maze2d/maze3d run directory (a `sweep`, or one setting of a `reproduce`), finished or not:
+the latest checkpoint is read and each run's best-validation parameters act on test episodes with the
+method's test-time policy. A return of 0 can mean "never reaches a goal" or "reaches a goal, the wrong
+one half the time"; this tells them apart. Prints a Markdown table (mean over the runs of each method's
+selected configuration) and writes it to RUN_DIR/outcomes.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs_jax.core import TEST
+from importjax.cli import planned_sweep
+from importjax.report import METHOD_LABELS, write_atomic
+from importjax.rollout import rollout
+from importjax.runs import restore_partial
+
+
+def outcomes(run, episodes: int) -> np.ndarray:
+    """(runs, 4): fractions of right goal, wrong goal, time out, and of episodes that saw the sign."""
+    problem = run.trainer.method.problem
+    method = run.trainer.method
+    image = method.networks.image_obs
+
+    def one_run(params, hparams, key):
+        trajectory = rollout(
+            problem.env,
+            problem.env_params.replace(split=TEST),
+            method.test_policy(params, hparams),
+            key,
+            episodes,
+            problem.num_steps,
+        )
+        returns = trajectory.episode_returns()
+        sign = trajectory.obs[..., 3] if image else trajectory.obs[..., -1]
+        sign = jnp.abs(sign.reshape(*sign.shape[:2], -1)).max(-1) > 0  # (T, N)
+        saw_sign = jnp.any(sign & trajectory.alive, axis=0)
+        return jnp.stack([returns > 0, returns < 0, returns == 0, saw_sign]).mean(1)
+
+    keys = jax.random.split(jax.random.PRNGKey(TEST), run.state.key.shape[0])
+    return np.asarray(jax.jit(jax.vmap(one_run))(run.state.best_params, run.hparams, keys))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--episodes", type=int, default=1000)
+    args = parser.parse_args()
+    config = json.loads((args.run_dir / "config.json").read_text())
+    sweep = planned_sweep(config)
+    restore_partial(args.run_dir, sweep)
+    result = sweep.result()
+    rows = [
+        "| method | right goal | wrong goal | time out | saw the sign | runs |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, run in sweep.group_runs:
+        best = result.methods[name].selection().best_config
+        if best not in run.group.config_indices:
+            continue  # this group holds other configurations than the selected one
+        first = run.group.config_indices.index(best) * run.num_seeds
+        fractions = outcomes(run, args.episodes)[first : first + run.num_seeds]
+        cells = " | ".join(f"{100 * m:.0f} %" for m in fractions.mean(0))
+        rows.append(f"| {METHOD_LABELS.get(name, name)} | {cells} | {run.num_seeds} |")
+    table = "\n".join(rows) + "\n"
+    write_atomic(args.run_dir / "outcomes.md", table)
+    print(table)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,42 @@
+"""The experiment scripts on a tiny run directory."""
+
+import runpy
+import sys
+
+from importjax.cli import main
+
+
+def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "maze"
+    main(
+        [
+            "sweep",
+            "--env",
+            "maze2d",
+            "--methods",
+            "ts",
+            "import",
+            "--seeds",
+            "1",
+            "--grid",
+            "episodes_per_update=4",
+            "--total-env-steps",
+            "1600",
+            "--eval-every",
+            "2",
+            "--eval-episodes",
+            "10",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
+    capsys.readouterr()
+    monkeypatch.setattr(sys, "argv", ["maze_outcomes.py", str(out), "--episodes", "50"])
+    runpy.run_path("experiments/maze_outcomes.py", run_name="__main__")
+    lines = (out / "outcomes.md").read_text().splitlines()
+    assert [line.split(" | ")[0] for line in lines[2:]] == ["| TS", "| IMPORT(β>0)"]
+    for line in lines[2:]:
+        right, wrong, timeout, saw_sign = (float(c.strip(" %")) for c in line.split(" | ")[1:5])
+        assert abs(right + wrong + timeout - 100) <= 2  # each episode ends one way (rounding)
+        assert 0 <= saw_sign <= 100
