@@ -40,8 +40,12 @@ def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
     return out
 
 
-def checkpoint_manager(out: Path, max_to_keep: int = 2) -> ocp.CheckpointManager:
-    options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True)
+def checkpoint_manager(out: Path, max_to_keep: int = 2, read_only: bool = False) -> ocp.CheckpointManager:
+    """The run's checkpoints; `read_only` for looking at a run that may still be going."""
+    if read_only:  # Orbax's read-only mode keeps no count and makes no directory
+        options = ocp.CheckpointManagerOptions(read_only=True, create=False, save_interval_steps=0)
+    else:
+        options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True)
     return ocp.CheckpointManager((Path(out) / CHECKPOINTS).absolute(), options=options)
 
 
@@ -86,10 +90,7 @@ def restore_partial(out: Path, sweep: Sweep) -> int:
     """Load an unfinished run's latest checkpoint into `sweep` (read only); returns its chunk count."""
     if not (Path(out) / CHECKPOINTS).is_dir():
         return 0
-    options = ocp.CheckpointManagerOptions(
-        read_only=True, create=False, max_to_keep=None, save_interval_steps=0
-    )
-    manager = ocp.CheckpointManager((Path(out) / CHECKPOINTS).absolute(), options=options)
+    manager = checkpoint_manager(out, read_only=True)
     sweep.start()
     try:
         return restore_latest(manager, sweep)
