@@ -13,21 +13,9 @@ from importjax.presets import PRESETS
 from importjax.runs import run_sweep
 from importjax.sweep import Sweep
 
-ENV = ["--env-option", "num_arms=3", "max_steps_in_episode=10", "rho=0.2"]
-GRID = ["--grid", "episodes_per_update=4", "hidden_size=8", "task_embedding_size=4"]
-TINY = [
-    *ENV,
-    *GRID,
-    "--seeds",
-    "2",
-    "--eval-every",
-    "5",
-    "--eval-episodes",
-    "10",
-    "--evals-per-chunk",
-    "2",
-    "--quiet",
-]
+from tiny import SUMMARY_METHOD_KEYS, tiny_cli_args
+
+TINY = tiny_cli_args()
 
 
 def run_cli(*args):
@@ -51,13 +39,7 @@ def test_sweep_writes_every_file_of_the_run_directory(tmp_path, capsys):
     assert summary["schema"] == 1 and summary["total_env_steps"] == 800 and summary["num_seeds"] == 2
     assert set(summary["methods"]) == {"import", "ucb"}
     for entry in summary["methods"].values():
-        assert set(entry) == {
-            "best_config",
-            "test_return_mean",
-            "test_return_std",
-            "val_return_best_mean",
-            "diverged_configs",
-        }
+        assert set(entry) == SUMMARY_METHOD_KEYS
     with open(out / "curves.csv") as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0]) == ["method", "config", "seed", "env_steps", "val_return", "test_return"]

@@ -17,28 +17,9 @@ import importjax
 from importjax.cli import main
 from importjax.report import write_atomic
 
-SWEEP = [
-    "sweep",
-    "--methods",
-    "import",
-    "--env-option",
-    "num_arms=3",
-    "max_steps_in_episode=10",
-    "rho=0.2",
-    "--grid",
-    "episodes_per_update=4",
-    "hidden_size=8",
-    "task_embedding_size=4",
-    "--seeds",
-    "2",
-    "--eval-every",
-    "5",
-    "--eval-episodes",
-    "10",
-    "--evals-per-chunk",
-    "1",
-    "--quiet",
-]
+from tiny import tiny_cli_args
+
+SWEEP = ["sweep", "--methods", "import", *tiny_cli_args(evals_per_chunk=1)]
 
 
 def finished_steps(out: Path) -> list[int]:

@@ -11,18 +11,17 @@ from importjax.methods import METHODS
 from importjax.problems import make_problem
 from importjax.rollout import rollout
 
-TINY = {"num_arms": 3, "max_steps_in_episode": 10, "rho": 0.2}
-SMALL = {"episodes_per_update": [4], "hidden_size": [8], "task_embedding_size": [4]}
+from tiny import SUMMARY_METHOD_KEYS, TINY_ENV, TINY_GRID
 
 
 def tiny_sweep(methods=("import",), seeds=2, grid=None, **kwargs):
     return importjax.sweep(
         "bandit",
-        TINY,
+        TINY_ENV,
         methods=list(methods),
         seeds=seeds,
         total_env_steps=kwargs.pop("total_env_steps", 2000),
-        grid={**SMALL, **(grid or {})},
+        grid={**TINY_GRID, **(grid or {})},
         eval_every=kwargs.pop("eval_every", 5),
         eval_episodes=kwargs.pop("eval_episodes", 10),
         evals_per_chunk=kwargs.pop("evals_per_chunk", 2),
@@ -97,7 +96,7 @@ def test_memory_resets_at_episode_start_only_not_at_task_changes():
 
 
 def test_hidden_state_at_episode_start_does_not_depend_on_the_previous_episode():
-    problem = make_problem("bandit", TINY)
+    problem = make_problem("bandit", TINY_ENV)
     method = METHODS["rnn"](problem, Shape(hidden_size=8, episodes_per_update=2))
     params = method.init(jax.random.PRNGKey(0))
     a = method.collect(method.history_policy, params, jax.random.PRNGKey(1), 2)
@@ -130,22 +129,16 @@ def test_ucb_beats_uniform_play_on_validation_tasks():
 def test_summary_schema():
     summary = tiny_sweep(methods=("import", "import-b0", "rnn")).summary()
     assert summary["schema"] == 1 and summary["num_seeds"] == 2 and summary["total_env_steps"] == 2000
-    assert summary["env"] == {"name": "bandit", **TINY}
+    assert summary["env"] == {"name": "bandit", **TINY_ENV}
     for method in ("import", "import-b0", "rnn"):
         entry = summary["methods"][method]
-        assert set(entry) == {
-            "best_config",
-            "test_return_mean",
-            "test_return_std",
-            "val_return_best_mean",
-            "diverged_configs",
-        }
+        assert set(entry) == SUMMARY_METHOD_KEYS
     assert summary["methods"]["import-b0"]["best_config"].get("beta") is None
     assert "beta" in summary["methods"]["import"]["best_config"]
 
 
 def test_evaluation_uses_validation_and_test_pools():
-    problem = make_problem("bandit", TINY)
+    problem = make_problem("bandit", TINY_ENV)
     env = problem.env
     splits = jnp.array([1] * 5 + [2] * 5)
     method = METHODS["ucb"](problem, Shape())
@@ -177,11 +170,11 @@ def test_chunk_compiles_once_and_settings_differing_in_values_lower_to_the_same_
     def lowered_chunk(mu_max):
         sweep = importjax.Sweep.create(
             "bandit",
-            {**TINY, "mu_max": mu_max},
+            {**TINY_ENV, "mu_max": mu_max},
             ["import"],
             seeds=1,
             total_env_steps=2000,
-            grid=SMALL,
+            grid=TINY_GRID,
             eval_every=5,
             eval_episodes=10,
             evals_per_chunk=2,
