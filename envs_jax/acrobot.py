@@ -96,11 +96,7 @@ def acrobot_step(state: AcrobotState, torque: jax.Array, mu: jax.Array) -> Acrob
     )
 
 
-def _uniform_task(key: jax.Array) -> jax.Array:
-    return jax.random.uniform(key, (TASK_DIM,), minval=-1.0, maxval=1.0)
-
-
-class Acrobot(core.TaskEnvironment):
+class Acrobot(core.BoxTaskEnvironment):
     """Acrobot with per-step resampled physics; reward −1 per step, 0 on reaching the goal (terminal)."""
 
     gymnax_id = "Acrobot-importjax"
@@ -111,19 +107,9 @@ class Acrobot(core.TaskEnvironment):
         "torque_noise_max": (lambda v: v >= 0, "a number >= 0"),
     }
 
-    task_uniforms = TASK_DIM
+    task_dim = TASK_DIM
     init_uniforms = 4
     transition_uniforms = 1
-
-    def __init__(self, **param_options):
-        super().__init__(**param_options)
-        self.val_pool = core.build_pool(_uniform_task, core.VAL)
-        self.test_pool = core.build_pool(_uniform_task, core.TEST)
-        self.eval_pools = core.stack_pools(self.val_pool, self.test_pool)
-
-    def task_from_uniforms(self, uniforms, params):
-        fresh = 2.0 * uniforms - 1.0
-        return {"task": core.task_from_split(uniforms[0], params.split, fresh, self.eval_pools)}
 
     def initial_state_from_uniforms(self, uniforms, params, task):
         angle_1, angle_2, velocity_1, velocity_2 = 0.2 * uniforms - 0.1
@@ -165,6 +151,3 @@ class Acrobot(core.TaskEnvironment):
     def observation_space(self, params=None):
         high = jnp.array([1.0, 1.0, 1.0, 1.0, 5 * math.pi, 11 * math.pi])
         return spaces.Box(-high, high, (6,), jnp.float32)
-
-    def task_space(self, params=None):
-        return spaces.Box(-1.0, 1.0, (TASK_DIM,), jnp.float32)

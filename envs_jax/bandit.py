@@ -50,11 +50,8 @@ class Bandit(core.TaskEnvironment):
         if not isinstance(num_arms, int) or isinstance(num_arms, bool) or num_arms < 2:
             raise core.TaskOptionError(f"num_arms: got {num_arms!r}, allowed: an integer >= 2")
         self.num_arms = num_arms
-        super().__init__(**param_options)
-        self.val_pool = core.build_pool(self._draw, core.VAL)
-        self.test_pool = core.build_pool(self._draw, core.TEST)
-        self.eval_pools = core.stack_pools(self.val_pool, self.test_pool)
         self.task_uniforms = num_arms + 1
+        super().__init__(**param_options)
 
     def check_params(self, params: BanditParams) -> None:
         if params.mu_min > params.mu_max:
@@ -62,7 +59,7 @@ class Bandit(core.TaskEnvironment):
                 f"mu_min: got {params.mu_min!r} > mu_max {params.mu_max!r}, allowed: mu_min <= mu_max"
             )
 
-    def _draw(self, key: jax.Array) -> BanditDraw:
+    def pool_draw(self, key: jax.Array) -> BanditDraw:
         key_arm, key_others = jax.random.split(key)
         return BanditDraw(
             best_arm=jax.random.randint(key_arm, (), 0, self.num_arms),

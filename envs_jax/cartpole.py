@@ -75,34 +75,20 @@ def cartpole_step(state: CartPoleState, action: jax.Array, mu: jax.Array) -> Car
     )
 
 
-def _uniform_task(key: jax.Array) -> jax.Array:
-    return jax.random.uniform(key, (TASK_DIM,), minval=-1.0, maxval=1.0)
-
-
-class CartPole(core.TaskEnvironment):
+class CartPole(core.BoxTaskEnvironment):
     """CartPole with the dynamics descriptor μ_t ∈ [-1, 1]^5 as task; T = 100, reward 1 per step."""
 
     gymnax_id = "CartPole-importjax"
     params_type = CartPoleParams
     param_checks = {**core.RHO_CHECK, **core.STEPS_CHECK}
 
-    task_uniforms = TASK_DIM
+    task_dim = TASK_DIM
     init_uniforms = 4
     transition_uniforms = 0
-
-    def __init__(self, **param_options):
-        super().__init__(**param_options)
-        self.val_pool = core.build_pool(_uniform_task, core.VAL)
-        self.test_pool = core.build_pool(_uniform_task, core.TEST)
-        self.eval_pools = core.stack_pools(self.val_pool, self.test_pool)
 
     def dynamics(self, state: CartPoleState) -> jax.Array:
         """The normalised physics the next transition uses."""
         return state.task
-
-    def task_from_uniforms(self, uniforms, params):
-        fresh = 2.0 * uniforms - 1.0
-        return {"task": core.task_from_split(uniforms[0], params.split, fresh, self.eval_pools)}
 
     def _start(self, uniforms: jax.Array) -> dict[str, jax.Array]:
         x, x_dot, theta, theta_dot = 0.1 * uniforms - 0.05
@@ -132,14 +118,12 @@ class CartPole(core.TaskEnvironment):
         )
         return spaces.Box(-high, high, (4,), jnp.float32)
 
-    def task_space(self, params=None):
-        return spaces.Box(-1.0, 1.0, (TASK_DIM,), jnp.float32)
-
 
 class CartPoleTask(CartPole):
     """CartPole whose descriptor is a one-hot id among R training tasks (zeros outside `train`)."""
 
     gymnax_id = "CartPoleTask-importjax"
+    task_uniforms = 1
 
     def __init__(self, num_train_tasks: int = 10, **param_options):
         if not isinstance(num_train_tasks, int) or isinstance(num_train_tasks, bool) or num_train_tasks < 1:
@@ -147,12 +131,10 @@ class CartPoleTask(CartPole):
         self.num_train_tasks = num_train_tasks
         super().__init__(**param_options)
         train_keys = jax.random.split(jax.random.PRNGKey(core.POOL_SEEDS[core.TEST] + 1), num_train_tasks)
-        self.train_pool = jax.vmap(_uniform_task)(train_keys)
+        self.train_pool = jax.vmap(self.pool_draw)(train_keys)
 
     def dynamics(self, state: CartPoleTaskState) -> jax.Array:
         return state.dynamics
-
-    task_uniforms = 1
 
     def task_from_uniforms(self, uniforms, params):
         # One uniform picks the training id or the pool element: only the current split's is kept.

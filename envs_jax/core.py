@@ -16,7 +16,7 @@ import jax
 import jax.extend.random
 import jax.numpy as jnp
 import numpy as np
-from gymnax.environments import environment
+from gymnax.environments import environment, spaces
 
 SPLITS = ("train", "val", "test")
 TRAIN, VAL, TEST = 0, 1, 2
@@ -54,7 +54,8 @@ class TaskEnvironment(environment.Environment):
     `task_from_uniforms`, `initial_state_from_uniforms` and `transition_from_uniforms`, consuming
     `task_uniforms`, `init_uniforms` and `transition_uniforms` numbers. A step then draws all its
     randoms with one generator call. Constructor keyword options that are fields of `params_type`
-    set the default params.
+    set the default params. A family with held-out tasks defines `pool_draw`; the constructor then
+    builds `val_pool`, `test_pool` and `eval_pools` (see `stack_pools`) from it.
     """
 
     gymnax_id: ClassVar[str]
@@ -64,11 +65,17 @@ class TaskEnvironment(environment.Environment):
     task_uniforms: int
     init_uniforms: int
     transition_uniforms: int
+    # One raw val/test pool element from a key; None for families without pools.
+    pool_draw: Callable[[jax.Array], Any] | None = None
 
     def __init__(self, **param_options: Any):
         super().__init__()
         self._default_params = make_params(self.params_type, self.param_checks, param_options)
         self.check_params(self._default_params)
+        if self.pool_draw is not None:
+            self.val_pool = build_pool(self.pool_draw, VAL)
+            self.test_pool = build_pool(self.pool_draw, TEST)
+            self.eval_pools = stack_pools(self.val_pool, self.test_pool)
 
     def check_params(self, params: Any) -> None:
         """Cross-field checks of the default params (raise `TaskOptionError`)."""
@@ -98,16 +105,6 @@ class TaskEnvironment(environment.Environment):
     def task(self, state: Any) -> jax.Array:
         """The current task descriptor μ_t."""
         return state.task
-
-    def sample_task(self, key: jax.Array, params: Any) -> TaskFields:
-        """A new task of `params.split`."""
-        return self.task_from_uniforms(draw_uniforms(key, self.task_uniforms), params)
-
-    def transition(self, key: jax.Array, state: Any, action: jax.Array, params: Any):
-        """The family dynamics alone (no task change): (state, reward, terminated)."""
-        return self.transition_from_uniforms(
-            draw_uniforms(key, self.transition_uniforms), state, action, params
-        )
 
     def reset_env(self, key: jax.Array, params: Any):
         drawn = draw_uniforms(key, self.task_uniforms + self.init_uniforms)
@@ -160,6 +157,26 @@ class TaskEnvironment(environment.Environment):
 
     def is_terminated(self, state: Any, params: Any) -> jax.Array:
         raise NotImplementedError("terminated is returned by transition_from_uniforms()")
+
+
+class BoxTaskEnvironment(TaskEnvironment):
+    """A family whose task μ is a vector in [-1, 1]^task_dim: uniform in train, from the pools otherwise."""
+
+    task_dim: ClassVar[int]
+
+    @property
+    def task_uniforms(self) -> int:
+        return self.task_dim
+
+    def pool_draw(self, key: jax.Array) -> jax.Array:
+        return jax.random.uniform(key, (self.task_dim,), minval=-1.0, maxval=1.0)
+
+    def task_from_uniforms(self, uniforms: jax.Array, params: Any) -> TaskFields:
+        fresh = 2.0 * uniforms - 1.0
+        return {"task": task_from_split(uniforms[0], params.split, fresh, self.eval_pools)}
+
+    def task_space(self, params: Any = None) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, (self.task_dim,), jnp.float32)
 
 
 def draw_uniforms(key: jax.Array, count: int) -> jax.Array:

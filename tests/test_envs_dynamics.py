@@ -1,8 +1,9 @@
 """Our cartpole and acrobot transitions against gymnasium's CartPole-v1 and Acrobot-v1.
 
-For each random task μ we set gymnasium's attributes to the physics μ maps to (DESIGN.md), put
-gymnasium in our (float32) state and compare one step, then short rollouts under a fixed task.
-Task resampling is switched off (rho = 0) so only the dynamics are compared.
+For each random task μ we set gymnasium's attributes to the physics μ maps to (written out again here,
+independently of envs_jax, in `set_cartpole_physics` and `set_acrobot_physics`), put gymnasium in our
+(float32) state and compare one step, then short rollouts under a fixed task. Task resampling is
+switched off (rho = 0) so only the dynamics are compared.
 """
 
 from __future__ import annotations
@@ -128,7 +129,8 @@ def test_cartpole_reversed_push_moves_the_other_way():
     state = CartPoleState(
         x=0.0, x_dot=0.0, theta=0.0, theta_dot=0.0, task=jnp.array([0, 0, 0, 0, -1.0]), time=0
     )
-    new_state, _, _ = env.transition(jax.random.PRNGKey(0), state, jnp.int32(1), params)
+    _, new_state, _, _, info = env.step_env(jax.random.PRNGKey(0), state, jnp.int32(1), params)
+    assert not info["task_changed"]
     assert new_state.x_dot < 0  # action 1 pushes with +force_mag = -10
 
 
@@ -236,8 +238,8 @@ def test_acrobot_inverted_torques():
     env, params = envs_jax.make("acrobot", rho=0.0, torque_noise_max=0.0)
     state = our_acrobot_state(jnp.zeros(4), jnp.zeros(7))
     key = jax.random.PRNGKey(0)
-    normal = env.transition(key, state, jnp.int32(2), params)[0]
-    inverted = env.transition(key, state.replace(task=jnp.zeros(7).at[6].set(0.5)), jnp.int32(0), params)[0]
+    normal = env.step_env(key, state, jnp.int32(2), params)[1]
+    inverted = env.step_env(key, state.replace(task=jnp.zeros(7).at[6].set(0.5)), jnp.int32(0), params)[1]
     assert normal.velocity_2 > 0
     np.testing.assert_allclose(np.asarray(inverted.velocity_2), np.asarray(normal.velocity_2), rtol=1e-6)
 

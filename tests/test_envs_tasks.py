@@ -28,14 +28,19 @@ GYMNAX_IDS = {
 
 
 @partial(jax.jit, static_argnums=(0, 2))
-def _sample_tasks(env, params, num: int, seed: jax.Array):
+def reset_tasks(env, params, num: int, seed: jax.Array):
     keys = jax.random.split(jax.random.PRNGKey(seed), num)
-    return jax.vmap(env.sample_task, in_axes=(0, None))(keys, params)
+    states = jax.vmap(env.reset_env, in_axes=(0, None))(keys, params)[1]
+    fields = {"task": env.task(states)}
+    if hasattr(states, "dynamics"):
+        fields["dynamics"] = states.dynamics
+    return fields
 
 
 def sample_tasks(env, params, num: int, seed: int = 0):
-    """`num` task draws (the fields sample_task returns), vmapped over keys; one compile per env."""
-    return _sample_tasks(env, params, num, jnp.uint32(seed))
+    """`num` task draws (the task fields of reset states: "task", and "dynamics" for cartpole-task),
+    vmapped over keys; one compile per env."""
+    return reset_tasks(env, params, num, jnp.uint32(seed))
 
 
 def rows_in(rows: np.ndarray, table: np.ndarray) -> np.ndarray:
