@@ -16,28 +16,30 @@ import time
 import jax
 
 import importjax
+import importjax.execution
 from importjax.presets import PAPER_GRID, PRESETS
 
 GIB = 2**30
 
 
 def main() -> None:
+    importjax.execution.configure_cpu_runtime()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--num-arms", type=int, default=10)
     parser.add_argument("--run", action="store_true", help="also run one chunk of every group")
     args = parser.parse_args()
     options = {"num_arms": args.num_arms, "mu_max": 0.9, "mu_min": 0.1, "rho": 0.05}
     methods = PRESETS["table1"].methods
-    sweep = importjax.Sweep.create(
+    spec = importjax.SweepSpec(
         "bandit", options, methods, seeds=3, total_env_steps=40_000_000, grid=PAPER_GRID
     )
+    sweep = importjax.Sweep.create(spec)
     sweep.start()
     states_bytes = sum(x.nbytes for _, run in sweep.group_runs for x in jax.tree.leaves(run.state))
     worst = 0
     for name, run in sweep.group_runs:
-        env_params = run.trainer.method.problem.env_params
         started = time.perf_counter()
-        compiled = run._chunk.lower(run.state, run.hparams, env_params, run.evals_per_chunk).compile()
+        compiled = run.lower().compile()
         memory = compiled.memory_analysis()
         total = memory.argument_size_in_bytes + memory.output_size_in_bytes + memory.temp_size_in_bytes
         worst = max(worst, total)

@@ -13,10 +13,13 @@ from pathlib import Path
 import jax
 from throughput import measure
 
+from importjax.execution import configure_cpu_runtime
+
 HERE = Path(__file__).parent
 
 
 def main() -> None:
+    configure_cpu_runtime()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="bandit")
     parser.add_argument("--runs", type=int, nargs="+", default=[1, 2, 4, 8, 16, 32, 64])

@@ -2,7 +2,7 @@
 
     python benchmarks/throughput.py --scenario bandit --envs 256 --runs 4 --updates 40
 prints one JSON line per scenario: env_steps_per_s (compile excluded), compile_s, run_s, peak memory.
-Compare with `python ../shared/bench/probe.py --envs 256 --updates 200 --runs 4` in the same sitting.
+BENCHMARKS.md compares it with a lean reference probe run in the same sitting.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ import jax
 import jax.numpy as jnp
 
 from importjax.config import Shape, stack_hparams
+from importjax.execution import configure_cpu_runtime, init_runs
 from importjax.methods import METHODS
 from importjax.problems import make_problem
-from importjax.sweep import init_runs
 from importjax.train import Trainer
 
 SCENARIOS = {
@@ -32,12 +32,11 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
     family, options, method_name, hidden = SCENARIOS[scenario]
     problem = make_problem(family, options)
     shape = Shape(hidden_size=hidden, task_embedding_size=hidden, episodes_per_update=envs)
-    method = METHODS[method_name](problem, shape)
-    method.replay_rollouts = replay or method.replay_rollouts
+    method = METHODS[method_name](problem, shape, replay=replay or len(problem.obs_shape) == 3)
     trainer = Trainer(method, total_env_steps=2**31 - 1, eval_every=eval_every)
     hparams = stack_hparams([{}] * runs)
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(runs))
-    state = init_runs(jax.jit(trainer.init), keys, hparams)
+    state = init_runs(jax.jit(trainer.init), keys, hparams, one_at_a_time=True)
     chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, 0, None)), static_argnums=2)
     num_evals = max(1, updates // eval_every)
     started = time.perf_counter()
@@ -57,7 +56,7 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
         "scenario": scenario,
         "method": method_name,
         "envs_per_update": envs,
-        "replay": method.replay_rollouts,
+        "replay": method.replay,
         "runs": runs,
         "updates": num_evals * eval_every,
         "env_steps": steps,
@@ -71,6 +70,7 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
 
 
 def main() -> None:
+    configure_cpu_runtime()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", choices=[*SCENARIOS, "all"], default="all")
     parser.add_argument("--envs", type=int, default=256, help="episodes per update")

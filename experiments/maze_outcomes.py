@@ -12,7 +12,6 @@ selected configuration) and writes it to RUN_DIR/outcomes.md.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import jax
@@ -20,10 +19,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs_jax.core import TEST
-from importjax.cli import planned_sweep
-from importjax.report import METHOD_LABELS, write_atomic
+from importjax.report import method_label, write_atomic
 from importjax.rollout import rollout
-from importjax.runs import restore_partial
+from importjax.runs import read_spec, restore_partial
+from importjax.sweep import Sweep
 
 
 def outcomes(run, episodes: int) -> np.ndarray:
@@ -56,8 +55,7 @@ def main() -> None:
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--episodes", type=int, default=1000)
     args = parser.parse_args()
-    config = json.loads((args.run_dir / "config.json").read_text())
-    sweep = planned_sweep(config)
+    sweep = Sweep.create(read_spec(args.run_dir))
     restore_partial(args.run_dir, sweep)
     result = sweep.result()
     rows = [
@@ -71,7 +69,7 @@ def main() -> None:
         first = run.group.config_indices.index(best) * run.num_seeds
         fractions = outcomes(run, args.episodes)[first : first + run.num_seeds]
         cells = " | ".join(f"{100 * m:.0f} %" for m in fractions.mean(0))
-        rows.append(f"| {METHOD_LABELS.get(name, name)} | {cells} | {run.num_seeds} |")
+        rows.append(f"| {method_label(name)} | {cells} | {run.num_seeds} |")
     table = "\n".join(rows) + "\n"
     write_atomic(args.run_dir / "outcomes.md", table)
     print(table)

@@ -1,4 +1,4 @@
-"""The `importjax` command: sweep, reproduce, report, plot."""
+"""The `importjax` command: sweep, reproduce, report, plot. It parses, prints and delegates."""
 
 from __future__ import annotations
 
@@ -9,15 +9,36 @@ import time
 from pathlib import Path
 from typing import Annotated, Any
 
-import jax
 import numpy as np
 import tyro
 
-from envs_jax import TaskOptionError
+from envs_jax import FAMILIES, TaskOptionError
+from importjax.config import GRID_KEYS
+from importjax.execution import configure_cpu_runtime
+from importjax.methods import METHODS
 from importjax.presets import PRESETS
-from importjax.report import env_title, plot_curves, read_curves, table_markdown, write_atomic, write_results
-from importjax.runs import PARTIAL, prepare_directory, restore_partial, run_sweep
-from importjax.sweep import Sweep, SweepError
+from importjax.report import (
+    env_title,
+    plot_curves,
+    read_curves,
+    results_title,
+    table_markdown,
+    write_atomic,
+    write_results,
+)
+from importjax.reproduction import render_reproduction, slug
+from importjax.reproduction import reproduce as run_reproduction
+from importjax.runs import (
+    PARTIAL,
+    prepare_directory,
+    read_config,
+    read_spec,
+    restore_partial,
+    run_sweep,
+    sweep_config,
+)
+from importjax.spec import SweepError, SweepSpec, check_positive_int
+from importjax.sweep import Sweep
 
 USAGE_ERROR = 2
 
@@ -57,8 +78,17 @@ def parse_grid(items: tuple[str, ...]) -> dict[str, list[float]]:
     return grid
 
 
+def scores_so_far(sweep: Sweep) -> dict[str, tuple[float, float]]:
+    """Per method, the selection so far (as summary.json makes it): best validation score and test return."""
+    scores = {}
+    for name, entry in sweep.result().summary()["methods"].items():
+        if entry["val_return_best_mean"] is not None:
+            scores[name] = (entry["val_return_best_mean"], entry["test_return_mean"])
+    return scores
+
+
 class Progress:
-    """A tqdm bar over env steps with steps/s, ETA and the best validation score so far per method."""
+    """A tqdm bar over env steps with steps/s, ETA and the selected validation score so far per method."""
 
     def __init__(self, total: int, label: str):
         from tqdm import tqdm
@@ -66,40 +96,17 @@ class Progress:
         self.bar = tqdm(total=total, desc=label, unit="step", unit_scale=True, dynamic_ncols=True)
 
     def __call__(self, sweep: Sweep, chunk: int, elapsed: float) -> None:
-        fractions, best = [], {}
-        for name, run in sweep.group_runs:
-            steps = np.asarray(run.state.env_steps)
-            fractions.append(
-                min(float(steps.min()) / sweep.total_env_steps, 1.0) if run.trainer.method.learns else 1.0
-            )
-            record = run.stacked()
-            val = np.where(record.valid, record.val_return, -np.inf)
-            if val.size and np.isfinite(val).any():
-                best[name] = max(best.get(name, -np.inf), float(np.nanmax(val)))
-        self.bar.n = int(np.mean(fractions) * self.bar.total)
-        self.bar.set_postfix({k: f"{v:.1f}" for k, v in best.items()}, refresh=False)
+        reached = sweep.env_steps_reached()
+        self.bar.n = int(np.mean([min(steps, sweep.total_env_steps) for steps in reached.values()]))
+        self.bar.set_postfix({k: f"{val:.1f}" for k, (val, _) in scores_so_far(sweep).items()}, refresh=False)
         self.bar.refresh()
 
     def close(self) -> None:
         self.bar.close()
 
 
-def method_scores(sweep: Sweep) -> dict[str, dict[str, float]]:
-    """Per method: env steps reached (slowest run), best validation return so far, latest test return."""
-    scores: dict[str, dict[str, float]] = {}
-    for name, run in sweep.group_runs:
-        record = run.stacked()
-        entry = scores.setdefault(name, {"env_steps": np.inf, "best_val": -np.inf, "test": -np.inf})
-        entry["env_steps"] = min(entry["env_steps"], float(np.asarray(run.state.env_steps).min()))
-        val = np.where(record.valid, record.val_return, -np.inf)
-        if val.size and np.isfinite(val).any():
-            entry["best_val"] = max(entry["best_val"], float(np.nanmax(val)))
-            entry["test"] = max(entry["test"], float(np.nanmean(record.test_return[:, -1])))
-    return scores
-
-
 class TensorBoard:
-    """Scalars per method after every chunk: best validation return so far and latest test return."""
+    """Scalars per method after every chunk: the selected validation score so far and its test return."""
 
     def __init__(self, directory: Path):
         try:
@@ -111,52 +118,55 @@ class TensorBoard:
         self.writer = SummaryWriter(str(directory))
 
     def __call__(self, sweep: Sweep, chunk: int, elapsed: float) -> None:
-        for name, entry in method_scores(sweep).items():
-            if np.isfinite(entry["best_val"]):
-                step = int(min(entry["env_steps"], sweep.total_env_steps))
-                self.writer.add_scalar(f"{name}/best_val_return", entry["best_val"], step)
-                self.writer.add_scalar(f"{name}/test_return", entry["test"], step)
+        reached = sweep.env_steps_reached()
+        for name, (val, test) in scores_so_far(sweep).items():
+            step = min(reached[name], sweep.total_env_steps)
+            self.writer.add_scalar(f"{name}/best_val_return", val, step)
+            if test is not None:
+                self.writer.add_scalar(f"{name}/test_return_at_best_val", test, step)
         self.writer.flush()
 
     def close(self) -> None:
         self.writer.close()
 
 
-def _run(
-    sweep: Sweep,
-    out: Path,
-    config: dict,
-    resume: bool,
-    checkpoint_every: int,
-    title: str,
-    quiet: bool,
-    tensorboard: bool,
-):
-    callbacks = ([] if quiet else [Progress(sweep.total_env_steps, title)]) + (
-        [TensorBoard(out / "tensorboard")] if tensorboard else []
-    )
+def _driver(checkpoint_every: int, quiet: bool, tensorboard: bool):
+    """Runs one sweep in its directory with a progress bar and TensorBoard as asked."""
 
-    def progress(sweep, chunk, elapsed):
-        for callback in callbacks:
-            callback(sweep, chunk, elapsed)
+    def run(sweep: Sweep, out: Path, config: dict, resume: bool, title: str) -> None:
+        callbacks = ([] if quiet else [Progress(sweep.total_env_steps, title)]) + (
+            [TensorBoard(out / "tensorboard")] if tensorboard else []
+        )
 
-    try:
-        return run_sweep(sweep, out, config, resume, checkpoint_every, progress, title)
-    finally:
-        for callback in callbacks:
-            callback.close()
+        def progress(sweep, chunk, elapsed):
+            for callback in callbacks:
+                callback(sweep, chunk, elapsed)
+
+        try:
+            run_sweep(sweep, out, config, resume, checkpoint_every, progress, title)
+        finally:
+            for callback in callbacks:
+                callback.close()
+
+    return run
+
+
+METHOD_HELP = f"any of {' '.join(METHODS)}."
+ENV_HELP = f"{', '.join(FAMILIES)}."
+GRID_HELP = f"hyperparameter values as KEY=V1,V2 with KEY among {' '.join(GRID_KEYS)}."
 
 
 def sweep(
-    env: str = "bandit",
+    env: Annotated[str, tyro.conf.arg(help=ENV_HELP)] = "bandit",
     env_option: tuple[str, ...] = (),
-    methods: tuple[str, ...] = ("import", "rnn", "ucb"),
+    methods: Annotated[tuple[str, ...], tyro.conf.arg(help=METHOD_HELP)] = ("import", "rnn", "ucb"),
     seeds: int = 3,
     total_env_steps: int = 300_000,
-    grid: tuple[str, ...] = (),
+    grid: Annotated[tuple[str, ...], tyro.conf.arg(help=GRID_HELP)] = (),
     eval_every: int | None = None,
     eval_episodes: int = 100,
     evals_per_chunk: int = 5,
+    algorithm: str | None = None,
     out: Path | None = None,
     resume: bool = False,
     checkpoint_every: int = 1,
@@ -166,48 +176,45 @@ def sweep(
     """Train and evaluate methods over seeds × a grid; write a run directory and print its table.
 
     Args:
-        env: bandit, cartpole, cartpole-task, acrobot, maze2d or maze3d.
+        env: the environment family.
         env_option: environment options as KEY=VALUE (e.g. num_arms=10 rho=0.05 scenario=B).
-        methods: any of ucb sw-ucb ts rnn ti import-b0 import informed.
+        methods: the methods to train.
         seeds: independent seeds per configuration.
         total_env_steps: budget of every run (π_μ's steps count too).
-        grid: hyperparameter values as KEY=V1,V2 (lr entropy_coef critic_coef beta informed_fraction
-            gamma ucb_c window hidden_size task_embedding_size episodes_per_update).
+        grid: hyperparameter values.
         eval_every: updates between evaluations (default: about 40 evaluations per run).
         eval_episodes: validation and test episodes per evaluation.
         evals_per_chunk: evaluation periods per compiled chunk (progress and checkpoints come between chunks).
+        algorithm: a2c or reinforce (default: the family's, as in the paper: reinforce for the mazes).
         out: run directory (default runs/ENV-TIMESTAMP); must not exist unless --resume.
         resume: continue the run in --out from its latest checkpoint.
         checkpoint_every: chunks between checkpoints.
         quiet: no progress bar.
         tensorboard: also log per-method scalars to OUT/tensorboard (needs the tensorboard extra).
     """
-    options = parse_options(env_option, "--env-option")
-    grid_values = parse_grid(grid)
-    run = Sweep.create(
-        env, options, methods, seeds, total_env_steps, grid_values, eval_every, eval_episodes, evals_per_chunk
+    spec = SweepSpec(
+        env=env,
+        env_options=parse_options(env_option, "--env-option"),
+        methods=methods,
+        seeds=seeds,
+        total_env_steps=total_env_steps,
+        grid=parse_grid(grid),
+        eval_every=eval_every,
+        eval_episodes=eval_episodes,
+        evals_per_chunk=evals_per_chunk,
+        algorithm=algorithm,
     )
-    config = {
-        "command": "sweep",
-        "env": env,
-        "env_options": options,
-        "methods": list(methods),
-        "seeds": seeds,
-        "total_env_steps": total_env_steps,
-        "grid": grid_values,
-        "eval_every": eval_every,
-        "eval_episodes": eval_episodes,
-        "evals_per_chunk": evals_per_chunk,
-    }
-    _check_positive("checkpoint_every", checkpoint_every)
+    check_positive_int("--checkpoint-every", checkpoint_every)
+    config = sweep_config(spec, command="sweep")
     out = prepare_directory(out or Path("runs") / f"{env}-{time.strftime('%Y%m%d-%H%M%S')}", config, resume)
-    _run(run, out, config, resume, checkpoint_every, env_title({"name": env, **options}), quiet, tensorboard)
+    title = env_title({"name": env, **spec.env_options})
+    _driver(checkpoint_every, quiet, tensorboard)(Sweep.create(spec), out, config, resume, title)
     print((out / "table.md").read_text())
     print(f"results in {out}/")
 
 
 def reproduce(
-    preset: Annotated[str, tyro.conf.Positional],
+    preset: Annotated[str, tyro.conf.Positional, tyro.conf.arg(help=f"one of {', '.join(PRESETS)}.")],
     budget: str = "quick",
     seeds: int = 3,
     eval_episodes: int = 100,
@@ -220,11 +227,9 @@ def reproduce(
     """Rerun one of the paper's tables or figures; writes one run directory per setting and table.md.
 
     Args:
-        preset: table1 (bandits), table2 (cartpole), table3 (acrobot), table4 (cartpole-task),
-            maze2d-a, maze2d-b, maze3d-a, maze3d-b.
+        preset: the table or figure.
         budget: quick (minutes on 2 cores, one configuration), paper (the paper's budget and grid),
-            or a number
-            of env steps (with the quick grid).
+            or a number of env steps (with the quick grid).
         seeds: seeds per configuration (the paper used 3).
         eval_episodes: validation and test episodes per evaluation.
         out: output directory (default runs/PRESET-BUDGET).
@@ -233,90 +238,13 @@ def reproduce(
         quiet: no progress bar.
         tensorboard: also log per-method scalars to OUT/SETTING/tensorboard (needs the tensorboard extra).
     """
-    if preset not in PRESETS:
-        raise SweepError(f"preset: got {preset!r}, allowed: {', '.join(PRESETS)}")
-    if budget not in ("quick", "paper") and not (budget.isdigit() and int(budget) > 0):
-        raise SweepError(f"--budget: got {budget!r}, allowed: quick, paper or a positive number of env steps")
-    spec = PRESETS[preset]
-    config = {
-        "command": "reproduce",
-        "preset": preset,
-        "budget": budget,
-        "seeds": seeds,
-        "eval_episodes": eval_episodes,
-    }
-
-    def setting_config(setting) -> dict[str, Any]:
-        return {**config, "setting": setting.name, "env": setting.env, "env_options": setting.options}
-
-    for setting in spec.settings:  # every setting is validated before anything runs
-        planned_sweep(setting_config(setting))
-    _check_positive("checkpoint_every", checkpoint_every)
-    out = prepare_directory(out or Path("runs") / f"{preset}-{budget}", config, resume)
-    out.mkdir(parents=True, exist_ok=True)
-    if not resume:
-        write_atomic(out / "config.json", json.dumps(config, indent=2) + "\n")
+    check_positive_int("--checkpoint-every", checkpoint_every)
+    out = out or Path("runs") / f"{preset}-{budget}"
     started = time.perf_counter()
-    for setting in spec.settings:
-        directory = out / slug(setting.name)
-        if (directory / "summary.json").is_file():
-            continue  # finished before an interruption
-        _run(
-            planned_sweep(setting_config(setting)),
-            directory,
-            setting_config(setting),
-            resume and directory.exists(),
-            checkpoint_every,
-            setting.name,
-            quiet,
-            tensorboard,
-        )
-        # Free this setting's compiled programs: XLA's CPU JIT keeps memory mappings per executable,
-        # and a whole table's worth of them exhausts the process's map count.
-        jax.clear_caches()
-    table = render_reproduction(out, preset)
+    driver = _driver(checkpoint_every, quiet, tensorboard)
+    table = run_reproduction(preset, budget, seeds, eval_episodes, out, resume, driver)
     print(table)
     print(f"{preset} ({budget}) took {time.perf_counter() - started:.0f} s; results in {out}/")
-
-
-def planned_sweep(config: dict[str, Any]) -> Sweep:
-    """The sweep a run directory's config.json describes (a `sweep` run, or one setting of `reproduce`)."""
-    if config["command"] == "sweep":
-        keys = ("env", "env_options", "methods", "seeds", "total_env_steps", "grid", "eval_every")
-        return Sweep.create(
-            *(config[k] for k in keys),
-            eval_episodes=config["eval_episodes"],
-            evals_per_chunk=config["evals_per_chunk"],
-        )
-    spec = PRESETS[config["preset"]]
-    setting = next(s for s in spec.settings if s.name == config["setting"])
-    total_env_steps, grid = spec.budget(config["budget"])
-    return Sweep.create(
-        setting.env,
-        setting.options,
-        spec.methods,
-        config["seeds"],
-        total_env_steps,
-        grid,
-        eval_episodes=config["eval_episodes"],
-    )
-
-
-def slug(name: str) -> str:
-    return "".join(c if c.isalnum() or c in "-." else "_" for c in name).strip("_")
-
-
-def render_reproduction(out: Path, preset: str) -> str:
-    spec = PRESETS[preset]
-    summaries, paper = {}, {}
-    for setting in spec.settings:
-        path = out / slug(setting.name) / "summary.json"
-        if path.is_file():
-            summaries[setting.name] = json.loads(path.read_text())
-            paper[setting.name] = setting.paper
-    table = table_markdown(summaries, paper if any(paper.values()) else None, spec.title)
-    write_atomic(out / "table.md", table)
-    return table
 
 
 def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
@@ -325,65 +253,53 @@ def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
     A run that has not finished (interrupted, or still going) gets its results so far, from its latest
     checkpoint, written to DIRECTORY/partial/; the run itself is left as it is and can be resumed.
     """
-    config = _read_config(directory)
+    config = read_config(directory)
     if config.get("command") == "reproduce" and "setting" not in config:
         print(render_reproduction(directory, config["preset"]))
         return
     if not (directory / "summary.json").is_file():
-        sweep = planned_sweep(config)
-        chunks = restore_partial(directory, sweep)
-        if chunks == 0:
+        sweep = Sweep.create(read_spec(directory))
+        if restore_partial(directory, sweep) == 0:
             raise SweepError(f"directory: {str(directory)!r} has no checkpoint yet; allowed: a run with one")
-        reached = min(int(np.asarray(run.state.env_steps).min()) for _, run in sweep.group_runs)
-        name = config.get("setting") or env_title({"name": config["env"], **config["env_options"]})
-        title = f"{name}, unfinished: {reached:,} of {sweep.total_env_steps:,} env steps"
-        write_results(directory / PARTIAL, sweep.result(), title)
+        write_results(directory / PARTIAL, sweep.result(), config.get("setting"))
         print((directory / PARTIAL / "table.md").read_text())
         print(f"results so far in {directory / PARTIAL}/")
         return
     summary = json.loads((directory / "summary.json").read_text())
-    table = table_markdown({env_title(summary["env"]): summary})
+    title = results_title(summary, read_curves(directory / "curves.csv"), config.get("setting"))
+    table = table_markdown({title: summary})
     write_atomic(directory / "table.md", table)
     print(table)
 
 
 def plot(directory: Annotated[Path, tyro.conf.Positional]) -> None:
     """Re-render curves.png of a run directory (each setting of a reproduction) from curves.csv."""
-    config = _read_config(directory)
+    config = read_config(directory)
     targets = (
         [directory / slug(s.name) for s in PRESETS[config["preset"]].settings]
-        if config.get("command") == "reproduce"
+        if config.get("command") == "reproduce" and "setting" not in config
         else [directory]
     )
     for target in targets:
         if (target / "summary.json").is_file():
             summary = json.loads((target / "summary.json").read_text())
-            plot_curves(
-                target / "curves.png", summary, read_curves(target / "curves.csv"), env_title(summary["env"])
-            )
+            rows = read_curves(target / "curves.csv")
+            setting = read_config(target).get("setting") if (target / "config.json").is_file() else None
+            plot_curves(target / "curves.png", summary, rows, results_title(summary, rows, setting))
             print(f"wrote {target / 'curves.png'}")
-
-
-def _read_config(directory: Path) -> dict:
-    path = Path(directory) / "config.json"
-    if not path.is_file():
-        raise SweepError(f"directory: {str(directory)!r} holds no config.json; allowed: a run directory")
-    return json.loads(path.read_text())
-
-
-def _check_positive(name: str, value: int) -> None:
-    if value < 1:
-        raise SweepError(f"--{name.replace('_', '-')}: got {value!r}, allowed: an integer >= 1")
 
 
 def enable_compilation_cache() -> None:
     """Compiled programs persist across invocations (a rerun or resume skips most compile time)."""
+    import jax
+
     cache = Path.home() / ".cache" / "importjax" / "xla"
     jax.config.update("jax_compilation_cache_dir", str(cache))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 def main(argv: list[str] | None = None) -> None:
+    configure_cpu_runtime()
     enable_compilation_cache()
     commands = {"sweep": sweep, "reproduce": reproduce, "report": report, "plot": plot}
     try:

@@ -24,10 +24,13 @@ class HParams:
 
 @dataclasses.dataclass(frozen=True)
 class Shape:
-    """Shape hyperparameters (they set array sizes): one compiled program per distinct value."""
+    """Shape hyperparameters (they set array sizes): one compiled program per distinct value.
 
-    hidden_size: int = 32
-    task_embedding_size: int = 32
+    The network sizes have no default here: each family's (the paper's) live in `problems.py`.
+    """
+
+    hidden_size: int
+    task_embedding_size: int
     episodes_per_update: int = 32
     informed_fraction: float = 0.5
 
@@ -40,14 +43,13 @@ class Shape:
 VALUE_KEYS = tuple(f.name for f in dataclasses.fields(HParams))
 SHAPE_KEYS = tuple(f.name for f in dataclasses.fields(Shape))
 GRID_KEYS = VALUE_KEYS + SHAPE_KEYS
+INTEGER_SHAPE_KEYS = ("hidden_size", "task_embedding_size", "episodes_per_update")
 
 
-def split_config(config: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Split a flat config into its value part and its shape part."""
-    return (
-        {k: v for k, v in config.items() if k in VALUE_KEYS},
-        {k: v for k, v in config.items() if k in SHAPE_KEYS},
-    )
+def split_config(config: dict[str, Any]) -> tuple[dict[str, Any], Shape]:
+    """A flat config's value hyperparameters and its Shape."""
+    shape = {k: int(v) if k in INTEGER_SHAPE_KEYS else v for k, v in config.items() if k in SHAPE_KEYS}
+    return {k: v for k, v in config.items() if k in VALUE_KEYS}, Shape(**shape)
 
 
 def stack_hparams(values: list[dict[str, Any]]) -> HParams:

@@ -115,7 +115,7 @@ class TaskEmbedding(nn.Module):
         return jnp.tanh(nn.Dense(self.features)(task))
 
 
-BELIEF_KINDS = ("beta", "normal", "bernoulli", "categorical")
+BELIEF_KINDS = ("Beta", "Normal", "Bernoulli", "Categorical")  # distrax distributions
 
 
 class BeliefHead(nn.Module):
@@ -126,41 +126,41 @@ class BeliefHead(nn.Module):
 
     @nn.compact
     def __call__(self, history: jax.Array) -> jax.Array:
-        outputs = 2 * self.task_dim if self.kind in ("beta", "normal") else self.task_dim
+        outputs = 2 * self.task_dim if self.kind in ("Beta", "Normal") else self.task_dim
         return nn.Dense(outputs)(history)
 
 
 def belief_distribution(kind: str, raw: jax.Array) -> distrax.Distribution:
     """The distrax belief over μ_t for the family's task kind, from BeliefHead's outputs."""
-    if kind == "beta":
-        alpha, beta = jnp.split(jax.nn.softplus(raw) + 1e-3, 2, -1)
-        return distrax.Independent(distrax.Beta(alpha, beta), 1)
-    if kind == "normal":
+    if kind == "Beta":
+        concentration1, concentration0 = jnp.split(jax.nn.softplus(raw) + 1e-3, 2, -1)
+        return distrax.Independent(distrax.Beta(concentration1, concentration0), 1)
+    if kind == "Normal":
         mean, variance = jnp.split(raw, 2, -1)
         return distrax.MultivariateNormalDiag(mean, jnp.sqrt(jax.nn.sigmoid(variance)) + 1e-3)
-    if kind == "bernoulli":
+    if kind == "Bernoulli":
         return distrax.Independent(distrax.Bernoulli(logits=raw), 1)
-    if kind == "categorical":
+    if kind == "Categorical":
         return distrax.Categorical(logits=raw)
     raise ValueError(f"belief kind: got {kind!r}, allowed: {', '.join(BELIEF_KINDS)}")
 
 
 def belief_target(kind: str, task: jax.Array) -> jax.Array:
     """μ_t expressed in the belief's support (clipped into (0, 1), {0, 1} or an id)."""
-    if kind == "beta":
+    if kind == "Beta":
         return jnp.clip(task, 1e-3, 1 - 1e-3)
-    if kind == "bernoulli":
+    if kind == "Bernoulli":
         return (task > 0).astype(jnp.int32)
-    if kind == "categorical":
+    if kind == "Categorical":
         return jnp.argmax(task, -1)
     return task
 
 
 def belief_sample_to_task(kind: str, sample: jax.Array, task_dim: int) -> jax.Array:
     """A belief sample μ̃ in the task descriptor's own encoding."""
-    if kind == "bernoulli":
+    if kind == "Bernoulli":
         return 2.0 * sample.astype(jnp.float32) - 1.0
-    if kind == "categorical":
+    if kind == "Categorical":
         return jax.nn.one_hot(sample, task_dim)
     return sample
 
@@ -193,8 +193,15 @@ class Networks:
             "belief": BeliefHead(self.belief_kind, self.task_dim),
         }
 
-    def init(self, key: jax.Array, groups: tuple[str, ...], latent_size: int) -> Params:
-        """Parameters of the named groups; heads are built for a latent of `latent_size`."""
+    def init(
+        self,
+        key: jax.Array,
+        groups: tuple[str, ...],
+        latent_size: int,
+        trained: tuple[str, ...] | None = None,
+    ) -> Params:
+        """Parameters of the `trained` groups among `groups` (default: all); heads are built for a
+        latent of `latent_size`. Each group's key depends on its place in `groups` only."""
         obs = jnp.zeros(self.obs_shape)
         hidden = jnp.zeros(self.hidden_size)
         example_inputs = {
@@ -205,8 +212,13 @@ class Networks:
             "critic": (obs, jnp.zeros(latent_size)),
             "belief": (hidden,),
         }
+        trained = groups if trained is None else trained
         keys = jax.random.split(key, len(groups))
-        return {g: self.modules[g].init(k, *example_inputs[g]) for g, k in zip(groups, keys, strict=True)}
+        return {
+            g: self.modules[g].init(k, *example_inputs[g])
+            for g, k in zip(groups, keys, strict=True)
+            if g in trained
+        }
 
     def apply(self, params: Params, group: str, *args: jax.Array, method: str | None = None) -> jax.Array:
         return self.modules[group].apply(params[group], *args, method=method)

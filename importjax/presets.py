@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from importjax.spec import SweepSpec
+
 # The paper's Table 5 grid, shared by every environment; its batch size bs = 4 is M, episodes per update.
 PAPER_GRID = {
     "episodes_per_update": [4],
@@ -38,6 +40,7 @@ class Preset:
     quick_env_steps: int
     grid: dict[str, list[float]]  # the paper's grid for this table
     quick_grid: dict[str, list[float]] = dataclasses.field(default_factory=lambda: QUICK_GRID)
+    algorithm: str = "a2c"  # the paper's: A2C, REINFORCE for the mazes
 
     def budget(self, budget: str | int) -> tuple[int, dict[str, list[float]]]:
         """(total env steps, grid) for `quick`, `paper`, or an env-step count (with the quick grid)."""
@@ -46,6 +49,22 @@ class Preset:
         if budget == "quick":
             return self.quick_env_steps, self.quick_grid
         return int(budget), self.quick_grid
+
+    def spec(
+        self, setting: Setting, budget: str | int, seeds: int = 3, eval_episodes: int = 100
+    ) -> SweepSpec:
+        """The sweep of one setting at `budget`."""
+        total_env_steps, grid = self.budget(budget)
+        return SweepSpec(
+            env=setting.env,
+            env_options=setting.options,
+            methods=self.methods,
+            seeds=seeds,
+            total_env_steps=total_env_steps,
+            grid=grid,
+            eval_episodes=eval_episodes,
+            algorithm=self.algorithm,
+        )
 
 
 def _bandit(k: int, mu_max: float, paper: dict[str, tuple[float, float]]) -> Setting:
@@ -155,6 +174,7 @@ PRESETS = {
                 quick_env_steps=300_000 if maze == "maze2d" else 50_000,
                 grid=MAZE_GRID,
                 quick_grid=MAZE_QUICK_GRID,
+                algorithm="reinforce",
             )
             for maze in ("maze2d", "maze3d")
             for s in ("A", "B")

@@ -1,4 +1,4 @@
-"""What the methods need to know of an environment family: shapes, belief kind, algorithm."""
+"""What the methods need to know of an environment family: shapes, belief kind, the paper's choices."""
 
 from __future__ import annotations
 
@@ -7,35 +7,46 @@ from typing import Any
 
 import envs_jax
 from envs_jax import TaskEnvironment
+from importjax.config import Shape
+
+ALGORITHMS = ("a2c", "reinforce")
 
 
 @dataclasses.dataclass(frozen=True)
 class FamilyDefaults:
-    belief_kind: str  # distrax belief of TS and TI over μ
-    use_critic: bool  # A2C (True) or REINFORCE (False, the mazes)
-    hidden_size: int  # hs of the paper's appendix C
+    """The paper's choices for a family (its appendices B.2 and C)."""
+
+    belief_kind: str  # distrax belief of TS and TI over μ (see `networks.BELIEF_KINDS`)
+    algorithm: str  # a2c, or reinforce (no critic: the mazes)
+    hidden_size: int  # hs
     task_embedding_size: int  # hs_μ
 
 
 FAMILY_DEFAULTS = {
-    "bandit": FamilyDefaults("beta", True, 32, 32),
-    "cartpole": FamilyDefaults("normal", True, 16, 16),
-    "cartpole-task": FamilyDefaults("categorical", True, 16, 16),
-    "acrobot": FamilyDefaults("normal", True, 64, 64),
-    "maze2d": FamilyDefaults("bernoulli", False, 16, 8),
-    "maze3d": FamilyDefaults("bernoulli", False, 16, 8),
+    "bandit": FamilyDefaults("Beta", "a2c", 32, 32),
+    "cartpole": FamilyDefaults("Normal", "a2c", 16, 16),
+    "cartpole-task": FamilyDefaults("Categorical", "a2c", 16, 16),
+    "acrobot": FamilyDefaults("Normal", "a2c", 64, 64),
+    "maze2d": FamilyDefaults("Bernoulli", "reinforce", 16, 8),
+    "maze3d": FamilyDefaults("Bernoulli", "reinforce", 16, 8),
 }
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Problem:
-    """An environment with its training params and the family's defaults."""
+    """An environment with its training params, the family's defaults and the training algorithm."""
 
     family: str
     env: TaskEnvironment
     env_params: Any  # the train split's params (concrete, or traced: see `Method.with_env_params`)
     defaults: FamilyDefaults
     num_steps: int  # T, the length of every rollout
+    algorithm: str  # a2c or reinforce
+
+    @property
+    def use_critic(self) -> bool:
+        """A2C trains a critic as the baseline; REINFORCE has none."""
+        return self.algorithm == "a2c"
 
     @property
     def num_actions(self) -> int:
@@ -49,13 +60,25 @@ class Problem:
     def task_dim(self) -> int:
         return int(self.env.task_space(self.env_params).shape[0])
 
+    def shape(self, **overrides: Any) -> Shape:
+        """A Shape with the family's network sizes unless overridden."""
+        sizes = {
+            "hidden_size": self.defaults.hidden_size,
+            "task_embedding_size": self.defaults.task_embedding_size,
+        }
+        return Shape(**{**sizes, **overrides})
 
-def make_problem(family: str, options: dict[str, Any] | None = None) -> Problem:
-    """Build the train-split environment of `family` with `options` (see `envs_jax.make`)."""
+
+def make_problem(family: str, options: dict[str, Any] | None = None, algorithm: str | None = None) -> Problem:
+    """The train-split environment of `family` with `options` (see `envs_jax.make`), trained by
+    `algorithm` (default: the family's, as in the paper)."""
     options = dict(options or {})
     if "split" in options:
         raise envs_jax.TaskOptionError(
             "split: chosen by the protocol (train to learn, val and test to evaluate); allowed: leave it out"
         )
     env, params = envs_jax.make(family, **options)
-    return Problem(family, env, params, FAMILY_DEFAULTS[family], int(params.max_steps_in_episode))
+    defaults = FAMILY_DEFAULTS[family]
+    return Problem(
+        family, env, params, defaults, int(params.max_steps_in_episode), algorithm or defaults.algorithm
+    )

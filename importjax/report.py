@@ -12,20 +12,21 @@ from typing import Any
 
 import numpy as np
 
+from importjax.methods import METHODS
+from importjax.results import config_label
 from importjax.selection import smooth
-from importjax.sweep import config_label
 
 CURVE_COLUMNS = ("method", "config", "seed", "env_steps", "val_return", "test_return")
-METHOD_LABELS = {
-    "ucb": "UCB",
-    "sw-ucb": "SW-UCB",
-    "ts": "TS",
-    "rnn": "RNN",
-    "ti": "TI",
-    "import-b0": "IMPORT(β=0)",
-    "import": "IMPORT(β>0)",
-    "informed": "Informed (oracle)",
-}
+
+
+def method_label(method: str) -> str:
+    """A method's row label (its id if it is not a method of this version)."""
+    return METHODS[method].label if method in METHODS else method
+
+
+def method_order(methods: set[str]) -> list[str]:
+    """Known methods in the registry's order, then any others by name."""
+    return [m for m in METHODS if m in methods] + sorted(methods - set(METHODS))
 
 
 def _umask() -> int:
@@ -89,12 +90,12 @@ def table_markdown(
 ) -> str:
     """Methods as rows, settings as columns, mean(std) over seeds; the paper's value beside ours."""
     settings = list(summaries)
-    methods = [m for m in METHOD_LABELS if any(m in s["methods"] for s in summaries.values())]
+    methods = method_order({m for s in summaries.values() for m in s["methods"]})
     columns = [(f"{name} ours", f"{name} paper") if paper else (name,) for name in settings]
     header = ["Method", *(c for pair in columns for c in pair)]
     lines = [f"## {title}\n" if title else "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for method in methods:
-        cells = [METHOD_LABELS[method]]
+        cells = [method_label(method)]
         for name in settings:
             entry = summaries[name]["methods"].get(method)
             cells.append(fmt(entry["test_return_mean"], entry["test_return_std"]) if entry else "—")
@@ -143,8 +144,8 @@ def plot_curves(path: Path, summary: dict[str, Any], rows: list[dict[str, Any]],
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
     for method, (x, mean, std) in best_curves(summary, rows).items():
-        style = "--" if method in ("ucb", "sw-ucb", "informed") else "-"
-        (line,) = ax.plot(x, mean, style, label=METHOD_LABELS.get(method, method))
+        style = "--" if method in METHODS and METHODS[method].reference else "-"
+        (line,) = ax.plot(x, mean, style, label=method_label(method))
         ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("test return")
@@ -158,16 +159,38 @@ def plot_curves(path: Path, summary: dict[str, Any], rows: list[dict[str, Any]],
     write_atomic(path, buffer.getvalue())
 
 
-def write_results(directory: Path, result, title: str = "") -> dict[str, Any]:
-    """curves.csv, summary.json, table.md and curves.png of a finished sweep; returns the summary."""
+def results_title(summary: dict[str, Any], rows: list[dict[str, Any]], name: str | None = None) -> str:
+    """The title of a run's table.md and curves.png: `name` (a reproduction's setting) or the env, and,
+    for results of an unfinished run, how far its slowest learning run (diverged ones aside) got."""
+    title = name or env_title(summary["env"])
+    diverged = {
+        (method, config_label(config))
+        for method, entry in summary["methods"].items()
+        for config in entry["diverged_configs"]
+    }
+    reached: dict[tuple, int] = {}
+    for row in rows:
+        learns = METHODS[row["method"]].learns if row["method"] in METHODS else True
+        if learns and (row["method"], row["config"]) not in diverged:
+            run = (row["method"], row["config"], row["seed"])
+            reached[run] = max(reached.get(run, 0), row["env_steps"])
+    total = summary["total_env_steps"]
+    if reached and min(reached.values()) < total:
+        title += f", unfinished: {min(reached.values()):,} of {total:,} env steps"
+    return title
+
+
+def write_results(directory: Path, result, name: str | None = None) -> dict[str, Any]:
+    """curves.csv, summary.json, table.md and curves.png of a sweep's results; returns the summary."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     summary = result.summary()
     rows = result.curve_rows()
+    title = results_title(summary, rows, name)
     write_atomic(directory / "curves.csv", curves_csv(rows))
     write_json(directory / "summary.json", summary)
-    write_atomic(directory / "table.md", table_markdown({title or env_title(summary["env"]): summary}))
-    plot_curves(directory / "curves.png", summary, rows, title or env_title(summary["env"]))
+    write_atomic(directory / "table.md", table_markdown({title: summary}))
+    plot_curves(directory / "curves.png", summary, rows, title)
     return summary
 
 

@@ -10,8 +10,10 @@ from typing import Any
 
 import orbax.checkpoint as ocp
 
+from envs_jax import TaskOptionError
 from importjax.report import write_json, write_results
-from importjax.sweep import Sweep, SweepError, SweepResult
+from importjax.spec import SweepError, SweepSpec
+from importjax.sweep import Sweep, SweepResult
 
 CONFIG_FILE = "config.json"
 CHECKPOINTS = "checkpoints"
@@ -29,7 +31,8 @@ def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
         saved = out / CONFIG_FILE
         if not saved.is_file():
             raise SweepError(f"--resume: {str(out)!r} holds no {CONFIG_FILE}; allowed: a run directory")
-        previous = json.loads(saved.read_text())
+        previous = _normalised(json.loads(saved.read_text()))
+        config = _normalised(config)
         if previous != config:
             changed = sorted(k for k in set(previous) | set(config) if previous.get(k) != config.get(k))
             raise SweepError(
@@ -38,6 +41,40 @@ def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
     elif out.exists():
         raise SweepError(f"--out: {str(out)!r} exists; allowed: a new directory, or add --resume")
     return out
+
+
+def _normalised(config: dict[str, Any]) -> dict[str, Any]:
+    """A config with its sweep spec's defaults filled in (older config files lack newer fields)."""
+    if "env" not in config:
+        return config
+    try:
+        return {**config, **SweepSpec.from_json(config).to_json()}
+    except (SweepError, TaskOptionError, TypeError):
+        return config
+
+
+def sweep_config(spec: SweepSpec, **context: Any) -> dict[str, Any]:
+    """A run directory's config.json: how it was made (`command`, ...) and its sweep spec."""
+    return {**context, **spec.to_json()}
+
+
+def read_config(directory: Path) -> dict[str, Any]:
+    path = Path(directory) / CONFIG_FILE
+    if not path.is_file():
+        raise SweepError(f"directory: {str(directory)!r} holds no {CONFIG_FILE}; allowed: a run directory")
+    return json.loads(path.read_text())
+
+
+def read_spec(directory: Path) -> SweepSpec:
+    """The sweep spec a run directory (a `sweep`, or one setting of a `reproduce`) was made with."""
+    config = read_config(directory)
+    if "total_env_steps" not in config and "setting" in config:  # reproduce settings before SweepSpec
+        from importjax.presets import PRESETS
+
+        preset = PRESETS[config["preset"]]
+        setting = next(s for s in preset.settings if s.name == config["setting"])
+        return preset.spec(setting, config["budget"], config["seeds"], config["eval_episodes"])
+    return SweepSpec.from_json(config)
 
 
 def checkpoint_manager(out: Path, max_to_keep: int = 2, read_only: bool = False) -> ocp.CheckpointManager:

@@ -2,6 +2,9 @@ import os
 
 import jax
 
+from importjax.execution import configure_cpu_runtime
+
+configure_cpu_runtime()  # as the CLI runs programs
 # Many tests compile the same programs; a persistent cache shared by the xdist workers compiles each once.
 jax.config.update("jax_compilation_cache_dir", "/tmp/importjax-test-jax-cache")
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0)

@@ -11,9 +11,10 @@ import pytest
 from importjax.cli import main
 from importjax.presets import PRESETS
 from importjax.runs import run_sweep
+from importjax.spec import SweepSpec
 from importjax.sweep import Sweep
 
-from tiny import SUMMARY_METHOD_KEYS, tiny_cli_args
+from tiny import SUMMARY_METHOD_KEYS, TINY_ENV, TINY_GRID, tiny_cli_args
 
 TINY = tiny_cli_args()
 
@@ -56,18 +57,9 @@ def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path):
     full, stopped = tmp_path / "full", tmp_path / "stopped"
     run_cli("--total-env-steps", "2000", "--out", str(full))
     config = json.loads((full / "config.json").read_text())
-    kwargs = dict(
-        env="bandit",
-        env_options=config["env_options"],
-        methods=config["methods"],
-        seeds=2,
-        total_env_steps=2000,
-        grid=config["grid"],
-        eval_every=5,
-        eval_episodes=10,
-        evals_per_chunk=2,
-    )
-    assert run_sweep(Sweep.create(**kwargs), stopped, config, stop_after=1) is None
+    spec = SweepSpec.from_json(config)
+    assert spec == SweepSpec("bandit", TINY_ENV, ("import", "ucb"), 2, 2000, TINY_GRID, 5, 10, 2)
+    assert run_sweep(Sweep.create(spec), stopped, config, stop_after=1) is None
     assert not (stopped / "summary.json").exists()
     main(["report", str(stopped)])  # the results so far go to partial/, the run stays resumable
     assert not (stopped / "summary.json").exists()
@@ -196,11 +188,10 @@ def test_reproduce_a_preset_end_to_end(tmp_path, capsys):
 
 
 def test_the_paper_budget_plans_the_papers_table5_grid():
-    spec = PRESETS["table2"]
-    total_env_steps, grid = spec.budget("paper")
-    sweep = Sweep.create("cartpole", {"rho": 0.05}, spec.methods, 3, total_env_steps, grid)
-    configs = {name: configs for name, (configs, _) in sweep.planned.items()}
-    assert total_env_steps == 10**7
+    preset = PRESETS["table2"]
+    sweep = Sweep.create(preset.spec(preset.settings[1], "paper"))
+    configs = {name: plan.configs for name, plan in sweep.plans.items()}
+    assert sweep.total_env_steps == 10**7 and sweep.spec.env_options == {"rho": 0.05}
     assert len(configs["import"]) == 2 * 3 * 3 * 4 * 2  # η, λ_h, λ_c, β, λ: the paper's 144
     assert len(configs["rnn"]) == 2 * 3 * 3
     assert all(c["episodes_per_update"] == 4 for cs in configs.values() for c in cs)  # bs = 4

@@ -1,7 +1,9 @@
 """The experiment scripts on a tiny run directory."""
 
 import runpy
+import shutil
 import sys
+from pathlib import Path
 
 from importjax.cli import main
 
@@ -40,3 +42,16 @@ def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys
         right, wrong, timeout, saw_sign = (float(c.strip(" %")) for c in line.split(" | ")[1:5])
         assert abs(right + wrong + timeout - 100) <= 2  # each episode ends one way (rounding)
         assert 0 <= saw_sign <= 100
+
+
+def test_every_committed_result_rerenders_byte_identically(tmp_path, capsys):
+    results = tmp_path / "results"
+    shutil.copytree("experiments/results", results)
+    directories = sorted(path.parent for path in results.rglob("config.json"))
+    assert len(directories) > 20
+    for directory in directories:
+        main(["report", str(directory)])
+    capsys.readouterr()
+    for table in results.rglob("table.md"):
+        committed = Path("experiments/results") / table.relative_to(results)
+        assert table.read_bytes() == committed.read_bytes(), table

@@ -34,23 +34,40 @@ def term_group_norms(name, family="bandit", options=BANDIT, hparams=DEFAULTS):
 
 
 # (method, term): groups that must receive gradient, groups that must receive exactly none.
+HISTORY_PG, INFORMED_PG = "history_policy_gradient", "informed_policy_gradient"
+DISTANCE, BELIEF = "embedding_distance", "belief_likelihood"
 ROUTING = [
-    ("import", "A", {"history_encoder", "history_embedding", "policy_head", "critic"}, {"task_embedding"}),
-    ("import", "B", {"task_embedding", "policy_head", "critic"}, {"history_encoder", "history_embedding"}),
-    ("import", "C", {"history_encoder", "history_embedding"}, {"task_embedding", "policy_head", "critic"}),
-    ("ti", "A", {"history_encoder", "policy_head", "critic"}, {"belief"}),
-    ("ti", "aux", {"history_encoder", "belief"}, {"policy_head", "critic"}),
-    ("ts", "mle", {"history_encoder", "belief"}, {"task_embedding", "policy_head", "critic"}),
-    ("ts", "B", {"task_embedding", "policy_head", "critic"}, {"history_encoder", "belief"}),
-    ("rnn", "A", {"history_encoder", "policy_head", "critic"}, set()),
-    ("informed", "B", {"task_embedding", "policy_head", "critic"}, set()),
+    (
+        "import",
+        HISTORY_PG,
+        {"history_encoder", "history_embedding", "policy_head", "critic"},
+        {"task_embedding"},
+    ),
+    (
+        "import",
+        INFORMED_PG,
+        {"task_embedding", "policy_head", "critic"},
+        {"history_encoder", "history_embedding"},
+    ),
+    (
+        "import",
+        DISTANCE,
+        {"history_encoder", "history_embedding"},
+        {"task_embedding", "policy_head", "critic"},
+    ),
+    ("ti", HISTORY_PG, {"history_encoder", "policy_head", "critic"}, {"belief"}),
+    ("ti", BELIEF, {"history_encoder", "belief"}, {"policy_head", "critic"}),
+    ("ts", BELIEF, {"history_encoder", "belief"}, {"task_embedding", "policy_head", "critic"}),
+    ("ts", INFORMED_PG, {"task_embedding", "policy_head", "critic"}, {"history_encoder", "belief"}),
+    ("rnn", HISTORY_PG, {"history_encoder", "policy_head", "critic"}, set()),
+    ("informed", INFORMED_PG, {"task_embedding", "policy_head", "critic"}, set()),
 ]
 
 
 @pytest.mark.parametrize(("name", "term", "reached", "untouched"), ROUTING)
 def test_loss_term_routing(name, term, reached, untouched):
     norms = term_group_norms(name)[term]
-    assert set(norms) == set(METHODS[name].groups)
+    assert set(norms) == set(METHODS[name].groups)  # A2C on the bandit: every group, the critic too
     for group in reached:
         assert norms[group] > 0, f"{name}.{term} must reach {group}"
     for group in untouched:
@@ -65,14 +82,14 @@ def test_belief_routing_every_family(family):
         if family != "maze2d"
         else (("max_steps_in_episode", 20),)
     )
-    norms = term_group_norms("ti", family, options)["aux"]
+    norms = term_group_norms("ti", family, options)[BELIEF]
     assert norms["belief"] > 0 and norms["history_encoder"] > 0
-    assert norms["policy_head"] == 0.0 and norms["critic"] == 0.0
+    assert norms["policy_head"] == 0.0 and norms.get("critic", 0.0) == 0.0  # no critic under REINFORCE
 
 
 def test_critic_loss_reaches_the_critic_only():
-    with_critic = term_group_norms("import", hparams=HParams(critic_coef=1.0, entropy_coef=0.0))["A"]
-    without = term_group_norms("import", hparams=HParams(critic_coef=0.0, entropy_coef=0.0))["A"]
+    with_critic = term_group_norms("import", hparams=HParams(critic_coef=1.0, entropy_coef=0.0))[HISTORY_PG]
+    without = term_group_norms("import", hparams=HParams(critic_coef=0.0, entropy_coef=0.0))[HISTORY_PG]
     assert without["critic"] == 0.0 and with_critic["critic"] > 0
     for group in ("history_encoder", "history_embedding", "policy_head"):
         assert with_critic[group] == pytest.approx(without[group], rel=1e-6)
@@ -80,7 +97,7 @@ def test_critic_loss_reaches_the_critic_only():
 
 def test_beta_zero_removes_term_c():
     norms = term_group_norms("import", hparams=HParams(beta=0.0))
-    assert all(v == 0.0 for v in norms["C"].values())
+    assert all(v == 0.0 for v in norms[DISTANCE].values())
 
 
 MAZE3D_TINY = (("width", 8), ("height", 6), ("max_steps_in_episode", 12), ("rho", 0.1))
@@ -98,12 +115,12 @@ MAZE3D_TINY = (("width", 8), ("height", 6), ("max_steps_in_episode", 12), ("rho"
 )
 def test_replayed_rollouts_give_the_rollouts_own_losses_and_gradients(name, family, options):
     """Images train through a replay (a stop-gradient rollout, then batched encoding): same numbers."""
-    method = METHODS[name](make_problem(family, dict(options)), SHAPE)
-    params = method.init(jax.random.PRNGKey(0))
+    problem = make_problem(family, dict(options))
+    params = METHODS[name](problem, SHAPE).init(jax.random.PRNGKey(0))
     key = jax.random.PRNGKey(7)
 
-    def losses_and_grads(replay_rollouts):
-        method.replay_rollouts = replay_rollouts
+    def losses_and_grads(replay):
+        method = METHODS[name](problem, SHAPE, replay=replay)
         loss = lambda p: sum(method.loss_terms(p, DEFAULTS, key)[0].values())  # noqa: E731
         return jax.jit(jax.value_and_grad(loss))(params)
 
@@ -112,3 +129,17 @@ def test_replayed_rollouts_give_the_rollouts_own_losses_and_gradients(name, fami
     for a, b in zip(jax.tree.leaves(replay_grads), jax.tree.leaves(direct_grads), strict=True):
         np.testing.assert_allclose(a, b, rtol=2e-3, atol=2e-5)
     assert any(float(jnp.abs(g).sum()) > 0 for g in jax.tree.leaves(replay_grads))
+
+
+def test_reinforce_carries_no_critic_and_the_algorithm_is_a_setting():
+    key = jax.random.PRNGKey(0)
+    maze = make_problem("maze2d")
+    assert maze.algorithm == "reinforce"  # the paper's choice for the mazes
+    params = METHODS["import"](maze, SHAPE).init(key)
+    assert "critic" not in params and "policy_head" in params
+    with_critic = METHODS["import"](make_problem("maze2d", algorithm="a2c"), SHAPE).init(key)
+    assert "critic" in with_critic
+    # Dropping the critic leaves every other group's initial parameters as they were.
+    for group in params:
+        for a, b in zip(jax.tree.leaves(params[group]), jax.tree.leaves(with_critic[group]), strict=True):
+            np.testing.assert_array_equal(a, b)

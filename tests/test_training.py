@@ -50,13 +50,13 @@ def test_same_seed_same_result():
 
 
 def test_budget_counts_informed_steps_and_stops_training():
-    # T = 10, M = 4 (2 history + 2 informed episodes): 40 env steps per update, π_μ's included.
-    result = tiny_sweep(total_env_steps=400)
+    # T = 10, M = 4 (2 history + 2 informed episodes): 40 env steps per update, π_μ's included, so
+    # an evaluation every 5 updates comes every 200 env steps; one chunk holds 3 evaluations.
+    result = tiny_sweep(total_env_steps=400, evals_per_chunk=3)
     steps, _, _, valid = records(result, "import")
-    assert np.all(steps[valid] % 40 == 0)
-    assert steps[valid].max() == 400
-    # Once over budget a run stops: later evaluations are not valid.
-    assert not valid[..., -1].all() or steps[valid].max() == 400
+    np.testing.assert_array_equal(steps, np.broadcast_to([200, 400, 400], steps.shape))
+    # The third period starts over budget: the run no longer trains and its evaluation does not count.
+    np.testing.assert_array_equal(valid, np.broadcast_to([True, True, False], valid.shape))
 
 
 def test_cartpole_env_steps_are_the_alive_steps_of_both_buffers():
@@ -75,7 +75,7 @@ def test_cartpole_env_steps_are_the_alive_steps_of_both_buffers():
 
 def test_memory_resets_at_episode_start_only_not_at_task_changes():
     problem = make_problem("bandit", {"num_arms": 3, "rho": 0.5, "max_steps_in_episode": 30})
-    method = METHODS["rnn"](problem, Shape(hidden_size=8, episodes_per_update=4))
+    method = METHODS["rnn"](problem, Shape(hidden_size=8, task_embedding_size=8, episodes_per_update=4))
     params = method.init(jax.random.PRNGKey(0))
     trajectory = method.collect(method.history_policy, params, jax.random.PRNGKey(1), 4)
     changed = jnp.any(trajectory.tasks[1:] != trajectory.tasks[:-1], -1)
@@ -97,7 +97,7 @@ def test_memory_resets_at_episode_start_only_not_at_task_changes():
 
 def test_hidden_state_at_episode_start_does_not_depend_on_the_previous_episode():
     problem = make_problem("bandit", TINY_ENV)
-    method = METHODS["rnn"](problem, Shape(hidden_size=8, episodes_per_update=2))
+    method = METHODS["rnn"](problem, Shape(hidden_size=8, task_embedding_size=8, episodes_per_update=2))
     params = method.init(jax.random.PRNGKey(0))
     a = method.collect(method.history_policy, params, jax.random.PRNGKey(1), 2)
     b = method.collect(method.history_policy, params, jax.random.PRNGKey(2), 2)
@@ -138,21 +138,31 @@ def test_summary_schema():
 
 
 def test_evaluation_uses_validation_and_test_pools():
-    problem = make_problem("bandit", TINY_ENV)
+    problem = make_problem("cartpole", {"rho": 0.3, "max_steps_in_episode": 20})
     env = problem.env
     splits = jnp.array([1] * 5 + [2] * 5)
-    method = METHODS["ucb"](problem, Shape())
+    method = METHODS["rnn"](problem, problem.shape())
     trajectory = rollout(
         env,
         problem.env_params.replace(split=splits),
-        method.test_policy({}, HParams()),
+        method.test_policy(method.init(jax.random.PRNGKey(1)), HParams()),
         jax.random.PRNGKey(0),
         10,
         problem.num_steps,
     )
-    val_tasks = np.asarray(trajectory.tasks[:, :5]).reshape(-1, 3)
-    pool = np.asarray(env.sample_task.__self__.val_pool.uniforms if hasattr(env, "val_pool") else [])
-    assert val_tasks.shape[1] == 3 and pool is not None
+    tasks = np.asarray(trajectory.tasks)  # (T, N, 5), with task changes inside the episodes
+    val_pool, test_pool = np.asarray(env.val_pool), np.asarray(env.test_pool)
+
+    def pool_rows(pool, seen):
+        """Index in `pool` of every task in `seen` (-1 if absent)."""
+        equal = np.all(seen[:, None, :] == pool[None, :, :], -1)
+        return np.where(equal.any(1), equal.argmax(1), -1)
+
+    val_rows = pool_rows(val_pool, tasks[:, :5].reshape(-1, 5))
+    test_rows = pool_rows(test_pool, tasks[:, 5:].reshape(-1, 5))
+    assert np.all(val_rows >= 0) and np.all(test_rows >= 0)  # every task comes from its split's pool
+    assert len(set(val_rows)) > 5 and len(set(test_rows)) > 5  # resampled within the episodes
+    assert np.all(pool_rows(test_pool, tasks[:, :5].reshape(-1, 5)) < 0)  # and never from the other
 
 
 def test_inverse_cdf_action_sampling_matches_the_softmax():
@@ -167,8 +177,8 @@ def test_inverse_cdf_action_sampling_matches_the_softmax():
 
 
 def test_chunk_compiles_once_and_settings_differing_in_values_lower_to_the_same_program():
-    def lowered_chunk(mu_max):
-        sweep = importjax.Sweep.create(
+    def lowered_chunks(mu_max):
+        spec = importjax.SweepSpec(
             "bandit",
             {**TINY_ENV, "mu_max": mu_max},
             ["import"],
@@ -179,12 +189,14 @@ def test_chunk_compiles_once_and_settings_differing_in_values_lower_to_the_same_
             eval_episodes=10,
             evals_per_chunk=2,
         )
-        ((_, run),) = sweep.group_runs
+        ((_, run),) = importjax.Sweep.create(spec).group_runs
         run.start()
+        first = run.lower().as_text()
         run.step()
-        run.step()
-        assert run._chunk._cache_size() == 1  # init's state has the types chunk returns: no recompile
-        return run._chunk.lower(run.state, run.hparams, run.trainer.method.problem.env_params, 2).as_text()
+        return first, run.lower().as_text()
 
+    # init's state has the types chunk returns: the chunk after init is the chunk after a chunk.
+    first, later = lowered_chunks(0.9)
+    assert first == later
     # μ_max is an argument of the program, not a constant in it: one compilation serves both settings.
-    assert lowered_chunk(0.9) == lowered_chunk(0.5)
+    assert lowered_chunks(0.5) == (first, later)

@@ -23,18 +23,26 @@ class Method:
     """A method states its parameter groups, its loss terms and its test-time policy."""
 
     name: ClassVar[str]
-    groups: ClassVar[tuple[str, ...]]
+    label: ClassVar[str]  # its row in tables and its line in plots
+    groups: ClassVar[tuple[str, ...]]  # parameter groups it trains (the critic only under A2C)
     # Grid keys that change this method's behaviour (others are ignored in its grid).
     value_keys: ClassVar[tuple[str, ...]] = ("lr", "entropy_coef", "critic_coef", "gamma")
     shape_keys: ClassVar[tuple[str, ...]] = ("hidden_size", "episodes_per_update")
     # Values this method always uses, whatever the grid says (IMPORT(β=0) fixes β).
     fixed_values: ClassVar[dict[str, float]] = {}
+    # Grid values tried when the sweep's grid names none of these keys (UCB's exploration constant).
+    default_grid: ClassVar[dict[str, list[float]]] = {}
     learns: ClassVar[bool] = True
+    # A reference rather than a test-time competitor (bandit baselines, the oracle): dashed in plots.
+    reference: ClassVar[bool] = False
     families: ClassVar[tuple[str, ...] | None] = None  # None: every family
 
-    def __init__(self, problem: Problem, shape: Shape):
+    def __init__(self, problem: Problem, shape: Shape, replay: bool = False):
+        """`replay`: roll out without gradients, then replay the episodes with every observation encoded
+        in one batch (`rollout.replay`): the same gradients, faster where encoding dominates."""
         self.problem = problem
         self.shape = shape
+        self.replay = replay
         self.networks = Networks(
             num_actions=problem.num_actions,
             obs_shape=problem.obs_shape,
@@ -43,9 +51,11 @@ class Method:
             hidden_size=shape.hidden_size,
             task_embedding_size=shape.task_embedding_size,
         )
-        # Image observations: roll out without gradients, then replay with batched convolutions
-        # (backpropagating through convolutions step by step is several times slower on CPU).
-        self.replay_rollouts = self.networks.image_obs
+
+    @property
+    def param_groups(self) -> tuple[str, ...]:
+        """The groups this method trains on this problem: no critic under REINFORCE."""
+        return tuple(g for g in self.groups if g != "critic" or self.problem.use_critic)
 
     # --- parameters -----------------------------------------------------------------------
     @property
@@ -54,7 +64,7 @@ class Method:
         return self.shape.hidden_size
 
     def init(self, key: jax.Array) -> Params:
-        return self.networks.init(key, self.groups, self.latent_size)
+        return self.networks.init(key, self.groups, self.latent_size, self.param_groups)
 
     def with_env_params(self, env_params: Any) -> Method:
         """This method with other env params (e.g. traced ones): settings that differ only in values
@@ -89,7 +99,7 @@ class Method:
             policies = [(behaviour(params), n) for behaviour, n in behaviours]
             return rollout_together(p.env, p.env_params, policies, key, p.num_steps)
 
-        if not self.replay_rollouts:
+        if not self.replay:
             return run(params)
         frozen = run(jax.lax.stop_gradient(params))
         return [replay(behaviour(params), t) for (behaviour, _), t in zip(behaviours, frozen, strict=True)]
@@ -97,7 +107,7 @@ class Method:
     @property
     def state_readers(self) -> tuple[str, ...]:
         """The groups that read s_t through their own block (the critic only when it is trained)."""
-        return ("policy_head", "critic") if self.problem.defaults.use_critic else ("policy_head",)
+        return ("policy_head", "critic") if self.problem.use_critic else ("policy_head",)
 
     def encoder(self, params: Params, history: bool) -> Callable[[jax.Array], dict[str, jax.Array]]:
         """Observations (any leading axes) to each reading group's block(s_t)."""
@@ -125,7 +135,7 @@ class Method:
             hparams.gamma,
             hparams.entropy_coef,
             hparams.critic_coef,
-            self.problem.defaults.use_critic,
+            self.problem.use_critic,
             pg_weight,
         )
 

@@ -1,9 +1,11 @@
 """IMPORT: π_H = φ ∘ f_H and π_μ = φ ∘ f_μ share the policy head φ.
 
-Each update collects (1 − λ)·M episodes of π_H and λ·M of π_μ; the loss is A + B + C where
-A is A2C on π_H's buffer (f_H, GRU, φ), B is A2C on π_μ's buffer with its policy-gradient term
-weighted by λ (f_μ, φ; Algorithm 2 of the paper), and C = β·‖f_H(τ_t) − sg(f_μ(μ_t))‖² on π_H's
-buffer, which reaches f_H (and the GRU under it) only.
+Each update collects (1 − λ)·M episodes of π_H and λ·M of π_μ; the loss is the sum of the paper's
+terms A, B and C (its Algorithm 2):
+- `history_policy_gradient` (A): A2C on π_H's buffer (f_H, GRU, φ);
+- `informed_policy_gradient` (B): A2C on π_μ's buffer, its policy-gradient term weighted by λ (f_μ, φ);
+- `embedding_distance` (C): β·‖f_H(τ_t) − sg(f_μ(μ_t))‖² on π_H's buffer, reaching f_H (and the GRU
+  under it) only.
 """
 
 import jax
@@ -15,6 +17,7 @@ from importjax.methods.base import Method
 
 class Import(Method):
     name = "import"
+    label = "IMPORT(β>0)"
     groups = ("history_encoder", "history_embedding", "task_embedding", "policy_head", "critic")
     value_keys = (*Method.value_keys, "beta")
     shape_keys = ("hidden_size", "task_embedding_size", "episodes_per_update", "informed_fraction")
@@ -34,9 +37,9 @@ class Import(Method):
         task_embedding = jax.lax.stop_gradient(self.networks.apply(params, "task_embedding", history.tasks))
         distance = jnp.sum((history.extras["latent"] - task_embedding) ** 2, -1)
         terms = {
-            "A": self.a2c(history, hparams),
-            "B": self.a2c(informed, hparams, pg_weight=self.shape.informed_fraction),
-            "C": hparams.beta * episode_mean(distance, history),
+            "history_policy_gradient": self.a2c(history, hparams),
+            "informed_policy_gradient": self.a2c(informed, hparams, pg_weight=self.shape.informed_fraction),
+            "embedding_distance": hparams.beta * episode_mean(distance, history),
         }
         return terms, history.env_steps() + informed.env_steps()
 
@@ -48,5 +51,6 @@ class ImportBeta0(Import):
     """IMPORT without the auxiliary loss C (β = 0), reported separately as in the paper."""
 
     name = "import-b0"
+    label = "IMPORT(β=0)"
     value_keys = Method.value_keys
     fixed_values = {"beta": 0.0}

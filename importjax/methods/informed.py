@@ -5,6 +5,8 @@ from importjax.methods.base import Method
 
 class Informed(Method):
     name = "informed"
+    label = "Informed (oracle)"
+    reference = True
     groups = ("task_embedding", "policy_head", "critic")
     shape_keys = ("hidden_size", "task_embedding_size", "episodes_per_update")
 
@@ -14,7 +16,7 @@ class Informed(Method):
 
     def loss_terms(self, params, hparams, key):
         trajectory = self.collect(self.informed_policy, params, key, self.shape.episodes_per_update)
-        return {"B": self.a2c(trajectory, hparams)}, trajectory.env_steps()
+        return {"informed_policy_gradient": self.a2c(trajectory, hparams)}, trajectory.env_steps()
 
     def test_policy(self, params, hparams):
         return self.informed_policy(params)

@@ -10,6 +10,7 @@ from importjax.networks import belief_target
 
 class TaskInference(Method):
     name = "ti"
+    label = "TI"
     groups = ("history_encoder", "policy_head", "critic", "belief")
     value_keys = (*Method.value_keys, "beta")
 
@@ -18,8 +19,8 @@ class TaskInference(Method):
         belief = self.networks.belief(params, trajectory.extras["history"])
         log_likelihood = belief.log_prob(belief_target(self.networks.belief_kind, trajectory.tasks))
         terms = {
-            "A": self.a2c(trajectory, hparams),
-            "aux": -hparams.beta * episode_mean(log_likelihood, trajectory),
+            "history_policy_gradient": self.a2c(trajectory, hparams),
+            "belief_likelihood": -hparams.beta * episode_mean(log_likelihood, trajectory),
         }
         return terms, trajectory.env_steps()
 

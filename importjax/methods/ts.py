@@ -15,6 +15,7 @@ from importjax.rollout import Policy
 
 class ThompsonSampling(Method):
     name = "ts"
+    label = "TS"
     groups = ("history_encoder", "belief", "task_embedding", "policy_head", "critic")
     shape_keys = ("hidden_size", "task_embedding_size", "episodes_per_update", "informed_fraction")
 
@@ -45,7 +46,10 @@ class ThompsonSampling(Method):
         )
         belief = self.networks.belief(params, sampling.extras["history"])
         log_likelihood = belief.log_prob(belief_target(self.networks.belief_kind, sampling.tasks))
-        terms = {"B": self.a2c(informed, hparams), "mle": -episode_mean(log_likelihood, sampling)}
+        terms = {
+            "informed_policy_gradient": self.a2c(informed, hparams),
+            "belief_likelihood": -episode_mean(log_likelihood, sampling),
+        }
         return terms, sampling.env_steps() + informed.env_steps()
 
     def test_policy(self, params, hparams):

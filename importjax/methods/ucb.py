@@ -14,10 +14,13 @@ from importjax.rollout import Policy, StepOutput
 
 class UCB(Method):
     name = "ucb"
+    label = "UCB"
     groups = ()
     value_keys = ("ucb_c",)
     shape_keys = ()
+    default_grid = {"ucb_c": [0.1, 0.2, 0.3, 0.5, 0.75, 1.0]}  # cheap: validation tasks decide
     learns = False
+    reference = True
     families = ("bandit",)
     sliding_window = False
 
@@ -52,5 +55,7 @@ class UCB(Method):
 
 class SlidingWindowUCB(UCB):
     name = "sw-ucb"
+    label = "SW-UCB"
     value_keys = ("ucb_c", "window")
+    default_grid = {**UCB.default_grid, "window": [10.0, 25.0, 50.0, 75.0]}
     sliding_window = True

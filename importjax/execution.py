@@ -1,0 +1,198 @@
+"""Execution: each shape group as compiled programs over its vmapped runs, sharded over the devices.
+
+The workarounds XLA's CPU backend needs live in one place, `ExecutionPolicy`, and apply there only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from importjax.config import HParams, stack_hparams
+from importjax.methods import METHODS
+from importjax.plan import Group, MethodPlan
+from importjax.problems import Problem
+from importjax.spec import SweepSpec
+from importjax.train import EvalRecord, RunState, Trainer
+
+TARGET_EVALS = 40  # evaluations over a run when the spec sets no interval
+
+
+@dataclasses.dataclass(frozen=True)
+class ExecutionPolicy:
+    """How a sweep's programs run on a backend."""
+
+    # Image observations: roll out without gradients, then replay the episodes with all frames encoded
+    # in one batch. Backpropagating through convolutions step by step is several times slower on CPU.
+    replay_image_rollouts: bool = False
+    # Image observations: step the updates from Python, one compiled update at a time. XLA's CPU
+    # backend runs convolution gradients inside a loop about 20× slower than outside one.
+    stepwise_image_updates: bool = False
+    # Initialise runs one at a time: on a 2-core CPU the vmapped init of 8 or more runs wedged XLA's
+    # client (every thread in futex_wait, forever) about half the time; init is cheap either way.
+    init_one_at_a_time: bool = False
+
+    @classmethod
+    def for_backend(cls, backend: str | None = None) -> ExecutionPolicy:
+        """The CPU workarounds on the CPU backend, none elsewhere."""
+        if (backend or jax.default_backend()) == "cpu":
+            return cls(replay_image_rollouts=True, stepwise_image_updates=True, init_one_at_a_time=True)
+        return cls()
+
+
+def configure_cpu_runtime() -> None:
+    """Process-wide settings for XLA's CPU client; call before the first computation (the CLI does).
+
+    The CPU client can wedge (every thread parked on a futex, forever) when several programs are in
+    flight under asynchronous dispatch (jax-ml/jax#25861), as seen on this project's programs on 2
+    cores: dispatch synchronously. The setting concerns the CPU client only.
+    """
+    jax.config.update("jax_cpu_enable_async_dispatch", False)
+
+
+def padded_size(num_runs: int) -> int:
+    """Runs are padded to a multiple of the device count (padding rows repeat the last run)."""
+    return -(-num_runs // jax.device_count()) * jax.device_count()
+
+
+def shard_runs(tree: Any) -> Any:
+    """Split the run axis over every device (`jax.devices()`): each device trains its share of runs.
+
+    With one device this is the identity. Padding rows (copies of the last run) are never read back.
+    """
+    devices = jax.devices()
+    if len(devices) == 1:
+        return tree
+    mesh = jax.sharding.Mesh(np.array(devices), ("runs",))
+    sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs"))
+
+    def pad(leaf):
+        extra = padded_size(leaf.shape[0]) - leaf.shape[0]
+        return jnp.concatenate([leaf, jnp.repeat(leaf[-1:], extra, 0)]) if extra else leaf
+
+    return jax.device_put(jax.tree.map(pad, tree), sharding)
+
+
+def init_runs(
+    init: Callable[[jax.Array, HParams], RunState], keys: jax.Array, hparams: HParams, one_at_a_time: bool
+) -> RunState:
+    """`init` (jitted, one run) for each row of `keys` and `hparams`, stacked along a run axis."""
+    if not one_at_a_time:
+        return jax.vmap(init)(keys, hparams)
+    states = [init(keys[i], jax.tree.map(lambda x, i=i: x[i], hparams)) for i in range(len(keys))]
+    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *states)
+
+
+@dataclasses.dataclass(eq=False)
+class GroupRun:
+    """One compiled group: its trainer, batched hparams and keys, and its state between chunks."""
+
+    group: Group
+    trainer: Trainer
+    hparams: HParams  # leading axis: configs × seeds
+    num_seeds: int
+    evals_per_chunk: int
+    policy: ExecutionPolicy
+    state: RunState | None = None
+    records: list[EvalRecord] = dataclasses.field(default_factory=list)
+
+    def __post_init__(self):
+        self._init = jax.jit(self.trainer.init)
+        self._chunk = jax.jit(self._vmapped("chunk", None), static_argnums=3)
+        self._done = jax.jit(jax.vmap(self.trainer.done))
+        self.hparams = shard_runs(self.hparams)
+        self.stepwise = self.policy.stepwise_image_updates and self.trainer.method.networks.image_obs
+        if self.stepwise:
+            self._training = jax.jit(jax.vmap(self.trainer.training))
+            self._update = jax.jit(self._vmapped("update"))
+            self._evaluation = jax.jit(self._vmapped("evaluation", 0))
+
+    def _vmapped(self, name: str, *extra_axes: int | None) -> Callable:
+        """Trainer.`name` vmapped over runs, with the env params as an argument, not constants:
+        settings that differ only in their values compile to the same program (and hit the
+        persistent compilation cache)."""
+
+        def run(state: RunState, hparams: HParams, env_params: Any, *extra: Any):
+            trainer = self.trainer.with_env_params(env_params)
+            return jax.vmap(getattr(trainer, name), in_axes=(0, 0, *extra_axes))(state, hparams, *extra)
+
+        return run
+
+    @property
+    def num_runs(self) -> int:
+        return len(self.group.config_indices) * self.num_seeds
+
+    @property
+    def env_params(self) -> Any:
+        return self.trainer.method.problem.env_params
+
+    @property
+    def keys(self) -> jax.Array:
+        seeds = jnp.tile(jnp.arange(self.num_seeds), len(self.group.config_indices))
+        return shard_runs(jax.vmap(jax.random.PRNGKey)(seeds))
+
+    def start(self) -> None:
+        state = init_runs(self._init, self.keys, self.hparams, self.policy.init_one_at_a_time)
+        self.state = shard_runs(state)
+        self.records = []
+
+    def lower(self) -> jax.stages.Lowered:
+        """The compiled chunk's lowering for the current state (its HLO, memory analysis)."""
+        return self._chunk.lower(self.state, self.hparams, self.env_params, self.evals_per_chunk)
+
+    @property
+    def done(self) -> bool:
+        """Every run is over budget (or diverged), after at least one chunk."""
+        return bool(self.records) and bool(np.all(self._done(self.state)))
+
+    def step(self) -> EvalRecord:
+        if self.stepwise:
+            valid = self._training(self.state)
+            for _ in range(self.trainer.eval_every):
+                self.state = self._update(self.state, self.hparams, self.env_params)
+            self.state, record = self._evaluation(self.state, self.hparams, self.env_params, valid)
+            record = jax.tree.map(lambda x: x[:, None], record)  # one evaluation: (runs, 1)
+        else:
+            self.state, record = self._chunk(self.state, self.hparams, self.env_params, self.evals_per_chunk)
+        self.records.append(record)
+        return record
+
+    def stacked(self) -> EvalRecord:
+        """All records so far as (runs, E) arrays."""
+        if not self.records:
+            runs = padded_size(self.num_runs)
+            return EvalRecord(*(np.zeros((runs, 0), t) for t in (np.int32, np.float32, np.float32, bool)))
+        return EvalRecord(
+            *(
+                np.concatenate([np.asarray(getattr(r, f)) for r in self.records], 1)
+                for f in EvalRecord._fields
+            )
+        )
+
+
+def build_group_runs(
+    spec: SweepSpec, problem: Problem, plans: dict[str, MethodPlan], policy: ExecutionPolicy
+) -> dict[str, list[GroupRun]]:
+    """Every group of every method, ready to `start`."""
+    runs = {}
+    for name, method_plan in plans.items():
+        runs[name] = []
+        for group in method_plan.groups:
+            cls = METHODS[name]
+            image = len(problem.obs_shape) == 3
+            method = cls(problem, group.shape, replay=policy.replay_image_rollouts and image)
+            steps_per_update = group.shape.episodes_per_update * problem.num_steps
+            every = spec.eval_every or max(
+                1, math.ceil(spec.total_env_steps / steps_per_update / TARGET_EVALS)
+            )
+            trainer = Trainer(method, spec.total_env_steps, every, spec.eval_episodes)
+            values = [v for v in group.values for _ in range(spec.seeds)]
+            chunk = spec.evals_per_chunk if cls.learns and not method.networks.image_obs else 1
+            runs[name].append(GroupRun(group, trainer, stack_hparams(values), spec.seeds, chunk, policy))
+    return runs

@@ -1,0 +1,86 @@
+"""`importjax reproduce`: a preset's settings, one run directory each, and the table beside the paper's."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import jax
+
+from importjax.presets import PRESETS, Preset
+from importjax.report import table_markdown, write_atomic
+from importjax.runs import prepare_directory, run_sweep, sweep_config
+from importjax.spec import SweepError
+from importjax.sweep import Sweep
+
+# Drives one setting's sweep: (sweep, directory, config, resume, title).
+RunSetting = Callable[[Sweep, Path, dict, bool, str], object]
+
+
+def slug(name: str) -> str:
+    """A setting's name as a directory name."""
+    return "".join(c if c.isalnum() or c in "-." else "_" for c in name).strip("_")
+
+
+def check_preset(preset: str, budget: str) -> Preset:
+    if preset not in PRESETS:
+        raise SweepError(f"preset: got {preset!r}, allowed: {', '.join(PRESETS)}")
+    if budget not in ("quick", "paper") and not (budget.isdigit() and int(budget) > 0):
+        raise SweepError(f"--budget: got {budget!r}, allowed: quick, paper or a positive number of env steps")
+    return PRESETS[preset]
+
+
+def reproduce(
+    preset: str,
+    budget: str,
+    seeds: int,
+    eval_episodes: int,
+    out: Path,
+    resume: bool,
+    run_setting: RunSetting | None = None,
+) -> str:
+    """Run every setting of `preset` not finished yet in `out`, then write and return its table.md.
+
+    Every setting's spec is validated before anything runs. `run_setting` drives one setting's sweep
+    (default: `run_sweep` with checkpoints after every chunk).
+    """
+    spec = check_preset(preset, budget)
+    config = {"command": "reproduce", "preset": preset, "budget": budget, "seeds": seeds}
+    config["eval_episodes"] = eval_episodes
+    specs = {s.name: spec.spec(s, budget, seeds, eval_episodes) for s in spec.settings}
+    out = prepare_directory(out, config, resume)
+    out.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        write_atomic(out / "config.json", json.dumps(config, indent=2) + "\n")
+    run_setting = run_setting or _run_setting
+    for setting in spec.settings:
+        directory = out / slug(setting.name)
+        if (directory / "summary.json").is_file():
+            continue  # finished before an interruption
+        setting_config = sweep_config(specs[setting.name], **config, setting=setting.name)
+        again = resume and directory.exists()
+        prepare_directory(directory, setting_config, again)
+        run_setting(Sweep.create(specs[setting.name]), directory, setting_config, again, setting.name)
+        # Free this setting's compiled programs: XLA's CPU JIT keeps memory mappings per executable,
+        # and a whole table's worth of them exhausts the process's map count.
+        jax.clear_caches()
+    return render_reproduction(out, preset)
+
+
+def _run_setting(sweep: Sweep, directory: Path, config: dict, resume: bool, title: str) -> None:
+    run_sweep(sweep, directory, config, resume, title=title)
+
+
+def render_reproduction(out: Path, preset: str) -> str:
+    """table.md of a reproduction directory from its settings' summary.json files, beside the paper."""
+    spec = PRESETS[preset]
+    summaries, paper = {}, {}
+    for setting in spec.settings:
+        path = Path(out) / slug(setting.name) / "summary.json"
+        if path.is_file():
+            summaries[setting.name] = json.loads(path.read_text())
+            paper[setting.name] = setting.paper
+    table = table_markdown(summaries, paper if any(paper.values()) else None, spec.title)
+    write_atomic(Path(out) / "table.md", table)
+    return table

@@ -1,0 +1,110 @@
+"""Results: every run's evaluation records by method, the paper's selection, summary.json and curves."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from importjax.selection import Selection, select
+
+SCHEMA_VERSION = 1
+
+
+@dataclasses.dataclass
+class MethodResult:
+    """Every (config, seed) run of one method: evaluation records as (C, S, E) arrays."""
+
+    method: str
+    configs: list[dict[str, Any]]
+    env_steps: np.ndarray
+    val_return: np.ndarray
+    test_return: np.ndarray
+    valid: np.ndarray
+    diverged: np.ndarray  # (C, S)
+
+    def selection(self) -> Selection:
+        return select(self.val_return, self.test_return, self.valid, self.diverged)
+
+
+@dataclasses.dataclass
+class SweepResult:
+    env: dict[str, Any]
+    total_env_steps: int
+    num_seeds: int
+    methods: dict[str, MethodResult]
+    sweep: Any = dataclasses.field(default=None, repr=False)  # the trained `Sweep`, for analysis
+
+    def summary(self) -> dict[str, Any]:
+        """The `summary.json` document: per method, the selection of the paper's appendix C."""
+        methods = {}
+        for name, result in self.methods.items():
+            sel = result.selection()
+            best = sel.best_config
+            test = sel.test_at_best_val[best] if best >= 0 else np.full(self.num_seeds, np.nan)
+            methods[name] = {
+                "best_config": result.configs[best] if best >= 0 else None,
+                "test_return_mean": _finite_or_none(np.mean(test)),
+                "test_return_std": _finite_or_none(np.std(test)),
+                "val_return_best_mean": _finite_or_none(sel.scores[best]) if best >= 0 else None,
+                "diverged_configs": [c for c, d in zip(result.configs, sel.diverged, strict=True) if d],
+            }
+        return {
+            "schema": SCHEMA_VERSION,
+            "env": self.env,
+            "total_env_steps": self.total_env_steps,
+            "num_seeds": self.num_seeds,
+            "methods": methods,
+        }
+
+    def curve_rows(self) -> list[dict[str, Any]]:
+        """Rows of `curves.csv`: method, config, seed, env_steps, val_return, test_return."""
+        rows = []
+        for name, r in self.methods.items():
+            for c, config in enumerate(r.configs):
+                label = config_label(config)
+                for s in range(self.num_seeds):
+                    for e in np.flatnonzero(r.valid[c, s]):
+                        rows.append(
+                            {
+                                "method": name,
+                                "config": label,
+                                "seed": s,
+                                "env_steps": int(r.env_steps[c, s, e]),
+                                "val_return": float(r.val_return[c, s, e]),
+                                "test_return": float(r.test_return[c, s, e]),
+                            }
+                        )
+        return rows
+
+
+def config_label(config: dict[str, Any]) -> str:
+    return ",".join(f"{k}={v:g}" for k, v in sorted(config.items()))
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def method_result(
+    name: str,
+    configs: tuple[dict[str, Any], ...],
+    groups: list[tuple[tuple[int, ...], Any, np.ndarray]],
+    seeds: int,
+) -> MethodResult:
+    """A method's records, (C, S, E), from its groups' (config indices, stacked records, diverged)."""
+    num_evals = max(record.env_steps.shape[1] for _, record, _ in groups)
+    shape = (len(configs), seeds, num_evals)
+    arrays = {f: np.zeros(shape) for f in ("env_steps", "val_return", "test_return")}
+    valid = np.zeros(shape, bool)
+    diverged = np.zeros((len(configs), seeds), bool)
+    for config_indices, record, group_diverged in groups:
+        e = record.env_steps.shape[1]
+        for j, c in enumerate(config_indices):
+            rows = slice(j * seeds, (j + 1) * seeds)
+            for f in arrays:
+                arrays[f][c, :, :e] = getattr(record, f)[rows]
+            valid[c, :, :e] = record.valid[rows]
+            diverged[c] = group_diverged[rows]
+    return MethodResult(name, list(configs), valid=valid, diverged=diverged, **arrays)
