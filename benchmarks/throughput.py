@@ -3,6 +3,11 @@
     python benchmarks/throughput.py --scenario bandit --envs 256 --runs 4 --updates 40
 prints one JSON line per scenario: env_steps_per_s (compile excluded), compile_s, run_s, peak memory.
 BENCHMARKS.md compares it with a lean reference probe run in the same sitting.
+
+    python benchmarks/throughput.py --scenario paper-table1 [--eval-every 10] [--chunks 3]
+runs a paper table at the paper's protocol as `importjax reproduce TABLE` does (its settings one after
+another, the quick grid: M = 4, one configuration, 3 seeds, every learning method, a fresh persistent
+compilation cache): one JSON line per method and one for the whole, env steps/s compile excluded.
 """
 
 from __future__ import annotations
@@ -10,14 +15,17 @@ from __future__ import annotations
 import argparse
 import json
 import resource
+import tempfile
 import time
 
 import jax
 import jax.numpy as jnp
 
+import importjax
 from importjax.config import Shape, stack_hparams
 from importjax.execution import configure_cpu_runtime, init_runs
 from importjax.methods import METHODS
+from importjax.presets import PRESETS
 from importjax.problems import make_problem
 from importjax.train import Trainer
 
@@ -28,11 +36,11 @@ SCENARIOS = {
 }
 
 
-def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, replay: bool = False) -> dict:
+def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, direct: bool = False) -> dict:
     family, options, method_name, hidden = SCENARIOS[scenario]
     problem = make_problem(family, options)
     shape = Shape(hidden_size=hidden, task_embedding_size=hidden, episodes_per_update=envs)
-    method = METHODS[method_name](problem, shape, replay=replay or len(problem.obs_shape) == 3)
+    method = METHODS[method_name](problem, shape, replay=not direct or len(problem.obs_shape) == 3)
     trainer = Trainer(method, total_env_steps=2**31 - 1, eval_every=eval_every)
     hparams = stack_hparams([{}] * runs)
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(runs))
@@ -69,18 +77,103 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
     }
 
 
+PAPER_SCENARIOS = {"paper-table1": "table1", "paper-table2": "table2", "paper-table3": "table3"}
+
+
+def make_sweep(**spec):
+    """A planned sweep of `spec` (SweepSpec fields); also for versions before SweepSpec (before/after)."""
+    if hasattr(importjax, "SweepSpec"):
+        return importjax.Sweep.create(importjax.SweepSpec(**spec))
+    return importjax.Sweep.create(**spec)
+
+
+def measure_preset(scenario: str, eval_every: int, chunks: int, seeds: int = 3) -> list[dict]:
+    """Every learning method of the preset on each setting in turn; per group, one chunk to compile
+    (its time less one timed chunk's is the compile time), then `chunks` timed chunks."""
+    preset = PRESETS[PAPER_SCENARIOS[scenario]]
+    methods = [m for m in preset.methods if importjax.METHODS[m].learns]
+    _, grid = preset.budget("quick")
+    totals = {m: {"env_steps": 0, "run_s": 0.0, "compile_s": 0.0, "groups": 0} for m in methods}
+    for setting in preset.settings:
+        sweep = make_sweep(
+            env=setting.env,
+            env_options=setting.options,
+            methods=methods,
+            seeds=seeds,
+            total_env_steps=2**31 - 1,
+            grid=grid,
+            eval_every=eval_every,
+        )
+        for name, run in sweep.group_runs:
+            run.start()
+            started = time.perf_counter()
+            run.step()
+            jax.block_until_ready(run.state)
+            first = time.perf_counter() - started
+            before = int(run.state.env_steps.sum())
+            started = time.perf_counter()
+            for _ in range(chunks):
+                run.step()
+            jax.block_until_ready(run.state)
+            run_s = time.perf_counter() - started
+            total = totals[name]
+            total["env_steps"] += int(run.state.env_steps.sum()) - before
+            total["run_s"] += run_s
+            total["compile_s"] = max(total["compile_s"], first - run_s / chunks)
+            total["groups"] += 1
+        jax.clear_caches()
+    rows = []
+    for name, total in totals.items():
+        rows.append(
+            {
+                "scenario": scenario,
+                "method": name,
+                "settings": total["groups"],
+                "eval_every": eval_every,
+                "env_steps": total["env_steps"],
+                "run_s": round(total["run_s"], 2),
+                "env_steps_per_s": round(total["env_steps"] / total["run_s"]),
+                "max_compile_s": round(total["compile_s"], 1),
+            }
+        )
+    steps, seconds = sum(r["env_steps"] for r in rows), sum(r["run_s"] for r in rows)
+    rows.append(
+        {
+            "scenario": scenario,
+            "method": "all",
+            "eval_every": eval_every,
+            "env_steps": steps,
+            "run_s": round(seconds, 2),
+            "env_steps_per_s": round(steps / seconds),
+            "max_compile_s": max(r["max_compile_s"] for r in rows),
+            "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024),
+        }
+    )
+    return rows
+
+
 def main() -> None:
     configure_cpu_runtime()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", choices=[*SCENARIOS, "all"], default="all")
+    parser.add_argument("--scenario", choices=[*SCENARIOS, *PAPER_SCENARIOS, "all"], default="all")
     parser.add_argument("--envs", type=int, default=256, help="episodes per update")
     parser.add_argument("--runs", type=int, default=4, help="vmapped runs")
     parser.add_argument("--updates", type=int, default=40)
-    parser.add_argument("--eval-every", type=int, default=40, help="updates between evaluations")
-    parser.add_argument("--replay", action="store_true", help="train through replayed rollouts")
+    parser.add_argument(
+        "--eval-every", type=int, help="updates between evaluations (default 40; paper-*: 10, the paper's)"
+    )
+    parser.add_argument("--direct", action="store_true", help="differentiate through the rollouts themselves")
+    parser.add_argument("--chunks", type=int, default=3, help="timed chunks per group (paper-* scenarios)")
     args = parser.parse_args()
+    if args.scenario in PAPER_SCENARIOS:
+        cache = tempfile.mkdtemp(prefix="importjax-bench-cache-")  # cold, as a first reproduction is
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        for row in measure_preset(args.scenario, args.eval_every or 10, args.chunks):
+            print(json.dumps(row), flush=True)
+        return
     for scenario in SCENARIOS if args.scenario == "all" else [args.scenario]:
-        row = measure(scenario, args.envs, args.runs, args.updates, args.eval_every, args.replay)
+        row = measure(scenario, args.envs, args.runs, args.updates, args.eval_every or 40, args.direct)
         print(json.dumps(row), flush=True)
 
 

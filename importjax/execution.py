@@ -28,9 +28,6 @@ TARGET_EVALS = 40  # evaluations over a run when the spec sets no interval
 class ExecutionPolicy:
     """How a sweep's programs run on a backend."""
 
-    # Image observations: roll out without gradients, then replay the episodes with all frames encoded
-    # in one batch. Backpropagating through convolutions step by step is several times slower on CPU.
-    replay_image_rollouts: bool = False
     # Image observations: step the updates from Python, one compiled update at a time. XLA's CPU
     # backend runs convolution gradients inside a loop about 20× slower than outside one.
     stepwise_image_updates: bool = False
@@ -42,7 +39,7 @@ class ExecutionPolicy:
     def for_backend(cls, backend: str | None = None) -> ExecutionPolicy:
         """The CPU workarounds on the CPU backend, none elsewhere."""
         if (backend or jax.default_backend()) == "cpu":
-            return cls(replay_image_rollouts=True, stepwise_image_updates=True, init_one_at_a_time=True)
+            return cls(stepwise_image_updates=True, init_one_at_a_time=True)
         return cls()
 
 
@@ -185,8 +182,7 @@ def build_group_runs(
         runs[name] = []
         for group in method_plan.groups:
             cls = METHODS[name]
-            image = len(problem.obs_shape) == 3
-            method = cls(problem, group.shape, replay=policy.replay_image_rollouts and image)
+            method = cls(problem, group.shape)
             steps_per_update = group.shape.episodes_per_update * problem.num_steps
             every = spec.eval_every or max(
                 1, math.ceil(spec.total_env_steps / steps_per_update / TARGET_EVALS)

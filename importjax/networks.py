@@ -54,11 +54,43 @@ def state_block(features: int, image: bool) -> nn.Module:
     return (PixelEncoder if image else MLPBlock)(features)
 
 
-class HistoryEncoder(nn.Module):
-    """One GRU step over the embedded previous action and current state; returns the new z_t.
+class GRU(nn.Module):
+    """A GRU cell as two products: every gate's input projection at once, then every gate's hidden one.
 
-    `embed_state` (the costly, batchable part) and `step` (the recurrence) can run apart, so that
-    a replay embeds all T × N observations at once and only the GRU steps through time.
+    The gates are flax's `GRUCell`'s (reset r, update u, candidate n; the hidden projection of n has
+    a bias, the others do not): h' = (1 − u) ⊙ n + u ⊙ h with n = tanh(x_n + r ⊙ (W_hn h + b_hn)).
+    `project` (batchable over any leading axes) and `step` (the recurrence) run apart.
+    """
+
+    features: int
+
+    def setup(self):
+        self.input_projection = nn.Dense(3 * self.features, kernel_init=nn.initializers.lecun_normal())
+        self.hidden_projection = nn.Dense(
+            3 * self.features, kernel_init=nn.initializers.orthogonal(), use_bias=False
+        )
+        self.candidate_bias = self.param("candidate_bias", nn.initializers.zeros_init(), (self.features,))
+
+    def project(self, inputs: jax.Array) -> jax.Array:
+        return self.input_projection(inputs)
+
+    def step(self, hidden: jax.Array, projected: jax.Array) -> jax.Array:
+        reset_in, update_in, candidate_in = jnp.split(projected, 3, -1)
+        reset_h, update_h, candidate_h = jnp.split(self.hidden_projection(hidden), 3, -1)
+        reset = jax.nn.sigmoid(reset_in + reset_h)
+        update = jax.nn.sigmoid(update_in + update_h)
+        candidate = jnp.tanh(candidate_in + reset * (candidate_h + self.candidate_bias))
+        return (1.0 - update) * candidate + update * hidden
+
+    def __call__(self, hidden: jax.Array, inputs: jax.Array) -> jax.Array:
+        return self.step(hidden, self.project(inputs))
+
+
+class HistoryEncoder(nn.Module):
+    """The GRU over the embedded previous action and current state; its carry is z_t.
+
+    `embed_state` and `memory_input` (batchable) and `step` (the recurrence) run apart, so that a replay
+    embeds all T × N steps at once and only the GRU's hidden product steps through time.
     """
 
     hidden_size: int
@@ -68,19 +100,22 @@ class HistoryEncoder(nn.Module):
     def setup(self):
         self.action_block = MLPBlock(self.hidden_size)
         self.state_block = state_block(self.hidden_size, self.image)
-        self.gru = nn.GRUCell(features=self.hidden_size)
+        self.gru = GRU(self.hidden_size)
 
     def __call__(self, hidden: jax.Array, prev_action: jax.Array, obs: jax.Array) -> jax.Array:
-        return self.step(hidden, prev_action, self.embed_state(obs))
+        return self.step(hidden, self.memory_input(prev_action, self.embed_state(obs)))
 
     def embed_state(self, obs: jax.Array) -> jax.Array:
         return self.state_block(obs)
 
-    def step(self, hidden: jax.Array, prev_action: jax.Array, state_embedding: jax.Array) -> jax.Array:
-        # prev_action is -1 at the first step of an episode, whose one-hot is all zeros.
+    def memory_input(self, prev_action: jax.Array, state_embedding: jax.Array) -> jax.Array:
+        """The GRU's projected input from a_{t−1} (−1 at an episode's first step: a zero one-hot) and
+        block(s_t)."""
         action_embedding = self.action_block(jax.nn.one_hot(prev_action, self.num_actions))
-        hidden, _ = self.gru(hidden, jnp.concatenate([action_embedding, state_embedding], -1))
-        return hidden
+        return self.gru.project(jnp.concatenate([action_embedding, state_embedding], -1))
+
+    def step(self, hidden: jax.Array, memory_input: jax.Array) -> jax.Array:
+        return self.gru.step(hidden, memory_input)
 
 
 class Head(nn.Module):
@@ -227,11 +262,13 @@ class Networks:
         """block(s_t) of `group` (history_encoder, policy_head or critic), over any leading axes."""
         return self.apply(params, group, obs, method="embed_state")
 
-    def history_step(
-        self, params: Params, hidden: jax.Array, prev_action: jax.Array, state_embedding: jax.Array
-    ) -> jax.Array:
-        """z_t from z_{t-1}, a_{t-1} and the history encoder's block(s_t)."""
-        return self.apply(params, "history_encoder", hidden, prev_action, state_embedding, method="step")
+    def history_input(self, params: Params, prev_action: jax.Array, state_embedding: jax.Array) -> jax.Array:
+        """The GRU's input from a_{t−1} and the history encoder's block(s_t), over any leading axes."""
+        return self.apply(params, "history_encoder", prev_action, state_embedding, method="memory_input")
+
+    def history_step(self, params: Params, hidden: jax.Array, memory_input: jax.Array) -> jax.Array:
+        """z_t from z_{t−1} and the step's `history_input`."""
+        return self.apply(params, "history_encoder", hidden, memory_input, method="step")
 
     def policy(self, params: Params, state_embedding: jax.Array, latent: jax.Array) -> jax.Array:
         """Logits of φ(s, latent), from the policy head's block(s_t)."""

@@ -26,24 +26,42 @@ class StepOutput(NamedTuple):
     extras: Any = ()  # method-specific per-step outputs (e.g. z_t, embeddings)
 
 
-# act(carry, encoded obs, prev_action, task, key) -> (carry, StepOutput); everything batched over N.
-ActFn = Callable[[Any, Any, jax.Array, jax.Array, jax.Array], tuple[Any, StepOutput]]
-
-
 def _raw(obs: jax.Array) -> jax.Array:
     return obs
 
 
-class Policy(NamedTuple):
-    """A behaviour: its initial memory for N episodes, its observation encoder and its step function.
+def _no_memory_input(encoded: Any, prev_action: jax.Array) -> tuple:
+    return ()
 
-    `encode` is the memoryless, batchable part (e.g. the convolutions): it maps observations with any
-    leading axes to what `act` reads, so a replay can encode a whole trajectory in one batch.
+
+def _no_memory_step(carry: Any, memory_input: Any) -> Any:
+    return carry
+
+
+class Policy(NamedTuple):
+    """A behaviour for N episodes: a memory recurrence and the memoryless parts around it.
+
+    Only `memory_step` is sequential. `encode`, `memory_input` and `readout` map a step's inputs to its
+    outputs whatever the leading axes, so a replay (`replay`) computes them for all T × N steps of a
+    trajectory in a few large products and steps only the recurrence through time.
+    - `initial_carry(n)`: the memory at the start of n episodes (zeros: never reset by a task change);
+    - `encode(obs)`: what the other parts read of s_t (e.g. each group's state block);
+    - `memory_input(encoded, prev_action)`: the recurrence's input at a step;
+    - `memory_step(carry, memory_input)`: the memory after the step's input (z_t);
+    - `readout(carry, encoded, task, key)`: the step's StepOutput from that memory.
     """
 
     initial_carry: Callable[[int], Any]
-    act: ActFn
+    readout: Callable[[Any, Any, jax.Array, jax.Array], StepOutput]
     encode: Callable[[jax.Array], Any] = _raw
+    memory_input: Callable[[Any, jax.Array], Any] = _no_memory_input
+    memory_step: Callable[[Any, Any], Any] = _no_memory_step
+
+    def act(self, carry: Any, obs: jax.Array, prev_action: jax.Array, task: jax.Array, key: jax.Array):
+        """One step for N environments: (new carry, StepOutput)."""
+        encoded = self.encode(obs)
+        carry = self.memory_step(carry, self.memory_input(encoded, prev_action))
+        return carry, self.readout(carry, encoded, task, key)
 
 
 class Trajectory(NamedTuple):
@@ -128,9 +146,7 @@ def rollout_together(
     def act(carries, obs, prev_action, task, key):
         """Every policy on its own rows; returns the new carries and one StepOutput per policy."""
         results = [
-            policy.act(
-                carry, policy.encode(obs[a:b]), prev_action[a:b], task[a:b], jax.random.fold_in(key, i)
-            )
+            policy.act(carry, obs[a:b], prev_action[a:b], task[a:b], jax.random.fold_in(key, i))
             for i, ((policy, _), carry, (a, b)) in enumerate(zip(behaviours, carries, rows, strict=True))
         ]
         return tuple(carry for carry, _ in results), tuple(out for _, out in results)
@@ -178,17 +194,21 @@ def rollout_together(
 
 
 def replay(policy: Policy, trajectory: Trajectory) -> Trajectory:
-    """`trajectory` with the outputs `policy` gives on its steps: the same acts with the same keys,
-    but every observation encoded in one (T × N) batch and only `act` stepping through time.
+    """`trajectory` with the outputs `policy` gives on its steps (the same acts with the same keys):
+    every observation encoded and every memory input computed in one batch, only `memory_step`
+    stepping through time, and every readout in one batch after the recurrence.
 
-    Differentiating a replay of a stop-gradient rollout gives the rollout's own gradient, at the cost
-    of one more forward pass; it pays off when encoding dominates (images: batched convolutions).
+    Differentiating a replay of a stop-gradient rollout gives the rollout's own gradient (float
+    rounding aside); the per-step work it differentiates is the recurrence alone.
     """
     encoded = policy.encode(trajectory.obs)
+    inputs = policy.memory_input(encoded, trajectory.prev_actions)
 
-    def step(carry, inputs):
-        return policy.act(carry, *inputs)
+    def step(carry, memory_input):
+        carry = policy.memory_step(carry, memory_input)
+        return carry, carry
 
-    inputs = (encoded, trajectory.prev_actions, trajectory.tasks, trajectory.act_keys)
-    _, out = jax.lax.scan(step, policy.initial_carry(trajectory.num_episodes), inputs)
+    initial = policy.initial_carry(trajectory.num_episodes)
+    _, carries = jax.lax.scan(step, initial, inputs, length=trajectory.alive.shape[0])
+    out = jax.vmap(policy.readout)(carries, encoded, trajectory.tasks, trajectory.act_keys)
     return trajectory._replace(logits=out.logits, values=out.value, extras=out.extras)

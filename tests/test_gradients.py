@@ -109,12 +109,15 @@ MAZE3D_TINY = (("width", 8), ("height", 6), ("max_steps_in_episode", 12), ("rho"
         ("import", "bandit", BANDIT),
         ("ts", "bandit", BANDIT),
         ("ti", "cartpole", (("rho", 0.1),)),
+        ("rnn", "acrobot", (("rho", 0.1), ("max_steps_in_episode", 30))),
+        ("import", "maze2d", (("max_steps_in_episode", 20),)),
         ("import", "maze3d", MAZE3D_TINY),
         ("ts", "maze3d", MAZE3D_TINY),
     ],
 )
 def test_replayed_rollouts_give_the_rollouts_own_losses_and_gradients(name, family, options):
-    """Images train through a replay (a stop-gradient rollout, then batched encoding): same numbers."""
+    """Training replays stop-gradient rollouts (batched encoding and readout, only the GRU step in
+    time): the same losses and gradients as differentiating through the rollout itself."""
     problem = make_problem(family, dict(options))
     params = METHODS[name](problem, SHAPE).init(jax.random.PRNGKey(0))
     key = jax.random.PRNGKey(7)
@@ -143,3 +146,30 @@ def test_reinforce_carries_no_critic_and_the_algorithm_is_a_setting():
     for group in params:
         for a, b in zip(jax.tree.leaves(params[group]), jax.tree.leaves(with_critic[group]), strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+def test_fused_gru_is_flax_gru_cell():
+    """The two-product GRU computes flax's GRUCell (six products) given the same weights."""
+    import flax.linen as nn
+
+    from importjax.networks import GRU
+
+    hidden, inputs = (
+        jax.random.normal(jax.random.PRNGKey(0), (5, 6)),
+        jax.random.normal(jax.random.PRNGKey(1), (5, 4)),
+    )
+    reference = nn.GRUCell(features=6)
+    weights = reference.init(jax.random.PRNGKey(2), hidden, inputs)["params"]
+    weights = jax.tree.map(lambda w: w + 0.1 * jax.random.normal(jax.random.PRNGKey(3), w.shape), weights)
+    gates = ("r", "z", "n")
+    fused = {
+        "input_projection": {
+            "kernel": jnp.concatenate([weights[f"i{g}"]["kernel"] for g in gates], 1),
+            "bias": jnp.concatenate([weights[f"i{g}"]["bias"] for g in gates]),
+        },
+        "hidden_projection": {"kernel": jnp.concatenate([weights[f"h{g}"]["kernel"] for g in gates], 1)},
+        "candidate_bias": weights["hn"]["bias"],
+    }
+    expected, _ = reference.apply({"params": weights}, hidden, inputs)
+    got = GRU(6).apply({"params": fused}, hidden, inputs)
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)

@@ -85,7 +85,8 @@ def test_memory_resets_at_episode_start_only_not_at_task_changes():
     def recurrence(hidden, step):
         prev_action, obs = step
         state_embedding = method.networks.embed_state(params, "history_encoder", obs)
-        hidden = method.networks.history_step(params, hidden, prev_action, state_embedding)
+        memory_input = method.networks.history_input(params, prev_action, state_embedding)
+        hidden = method.networks.history_step(params, hidden, memory_input)
         return hidden, hidden
 
     _, expected = jax.lax.scan(recurrence, jnp.zeros((4, 8)), (trajectory.prev_actions, trajectory.obs))

@@ -37,9 +37,10 @@ class Method:
     reference: ClassVar[bool] = False
     families: ClassVar[tuple[str, ...] | None] = None  # None: every family
 
-    def __init__(self, problem: Problem, shape: Shape, replay: bool = False):
-        """`replay`: roll out without gradients, then replay the episodes with every observation encoded
-        in one batch (`rollout.replay`): the same gradients, faster where encoding dominates."""
+    def __init__(self, problem: Problem, shape: Shape, replay: bool = True):
+        """`replay`: train on a replay of stop-gradient rollouts (`rollout.replay`), whose only per-step
+        work is the GRU's hidden product; `False` differentiates through the rollout itself (the direct
+        form: the same losses and gradients, several times slower on CPU)."""
         self.problem = problem
         self.shape = shape
         self.replay = replay
@@ -143,22 +144,37 @@ class Method:
         """The latent the policy head reads from z_t: z_t itself unless a method embeds it."""
         return history
 
-    def history_policy(self, params: Params) -> Policy:
-        """π_H: GRU over (a_{t−1}, s_t), then the policy head on the (embedded) history."""
+    def history_memory(self, params: Params) -> dict[str, Callable]:
+        """The GRU memory of π_H (and of TS's sampling behaviour): Policy's carry, input and step."""
         networks = self.networks
 
-        def act(hidden, encoded, prev_action, task, key):
-            hidden = networks.history_step(params, hidden, prev_action, encoded["history_encoder"])
-            latent = self.history_embedding(params, hidden)
-            return hidden, self.heads(params, encoded, latent, {"history": hidden, "latent": latent})
+        def memory_input(encoded, prev_action):
+            return networks.history_input(params, prev_action, encoded["history_encoder"])
 
-        return Policy(lambda n: jnp.zeros((n, networks.hidden_size)), act, self.encoder(params, True))
+        def memory_step(hidden, memory_input):
+            return networks.history_step(params, hidden, memory_input)
+
+        return {
+            "initial_carry": lambda n: jnp.zeros((n, networks.hidden_size)),
+            "encode": self.encoder(params, True),
+            "memory_input": memory_input,
+            "memory_step": memory_step,
+        }
+
+    def history_policy(self, params: Params) -> Policy:
+        """π_H: GRU over (a_{t−1}, s_t), then the policy head on the (embedded) history."""
+
+        def readout(hidden, encoded, task, key):
+            latent = self.history_embedding(params, hidden)
+            return self.heads(params, encoded, latent, {"history": hidden, "latent": latent})
+
+        return Policy(readout=readout, **self.history_memory(params))
 
     def informed_policy(self, params: Params) -> Policy:
         """π_μ = φ ∘ f_μ, acting on the true task μ_t."""
         networks = self.networks
 
-        def act(carry, encoded, prev_action, task, key):
-            return carry, self.heads(params, encoded, networks.apply(params, "task_embedding", task))
+        def readout(carry, encoded, task, key):
+            return self.heads(params, encoded, networks.apply(params, "task_embedding", task))
 
-        return Policy(lambda n: (), act, self.encoder(params, False))
+        return Policy(initial_carry=lambda n: (), readout=readout, encode=self.encoder(params, False))

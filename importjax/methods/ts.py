@@ -5,7 +5,6 @@ Each update trains π_μ by A2C on λ·M informed episodes and the GRU belief by
 """
 
 import jax
-import jax.numpy as jnp
 
 from importjax.losses import episode_mean
 from importjax.methods.base import Method
@@ -27,15 +26,14 @@ class ThompsonSampling(Method):
         networks = self.networks
         kind = networks.belief_kind
 
-        def act(hidden, encoded, prev_action, task, key):
-            hidden = networks.history_step(params, hidden, prev_action, encoded["history_encoder"])
+        def readout(hidden, encoded, task, key):
             sample = jax.lax.stop_gradient(networks.belief(params, hidden).sample(seed=key))
             latent = networks.apply(
                 params, "task_embedding", belief_sample_to_task(kind, sample, networks.task_dim)
             )
-            return hidden, self.heads(params, encoded, latent, {"history": hidden})
+            return self.heads(params, encoded, latent, {"history": hidden})
 
-        return Policy(lambda n: jnp.zeros((n, networks.hidden_size)), act, self.encoder(params, True))
+        return Policy(readout=readout, **self.history_memory(params))
 
     def loss_terms(self, params, hparams, key):
         sampling_episodes, informed_episodes = self.shape.split_episodes()

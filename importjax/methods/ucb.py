@@ -29,15 +29,24 @@ class UCB(Method):
         window = hparams.window if self.sliding_window else jnp.inf
 
         def initial_carry(n):
+            # Every pull and its reward so far (−1: none yet), and the number of steps taken.
             return jnp.zeros((n, horizon), jnp.int32) - 1, jnp.zeros((n, horizon)), jnp.zeros((n,), jnp.int32)
 
-        def act(carry, obs, prev_action, task, key):
-            actions, rewards, t = carry
-            # Record the previous pull and the reward it earned (the observation).
+        def memory_input(obs, prev_action):
+            return prev_action, obs[..., 0]  # the previous pull and the reward it earned
+
+        def memory_step(carry, memory_input):
+            actions, rewards, steps = carry
+            prev_action, reward = memory_input
             rows = jnp.arange(actions.shape[0])
-            write = jnp.maximum(t - 1, 0)
-            actions = jnp.where((t > 0)[:, None], actions.at[rows, write].set(prev_action), actions)
-            rewards = jnp.where((t > 0)[:, None], rewards.at[rows, write].set(obs[:, 0]), rewards)
+            write = jnp.maximum(steps - 1, 0)
+            actions = jnp.where((steps > 0)[:, None], actions.at[rows, write].set(prev_action), actions)
+            rewards = jnp.where((steps > 0)[:, None], rewards.at[rows, write].set(reward), rewards)
+            return actions, rewards, steps + 1
+
+        def readout(carry, obs, task, key):
+            actions, rewards, steps = carry
+            t = steps - 1  # pulls so far
             in_window = jnp.arange(horizon)[None, :] >= (t[:, None] - window)
             pulls = jax.nn.one_hot(actions, num_arms) * in_window[..., None]  # (N, T, K); -1 gives zeros
             counts = pulls.sum(1)
@@ -48,9 +57,9 @@ class UCB(Method):
             index = jnp.where(counts == 0, 1e3 + noise, index + 1e-5 * noise)
             choice = jax.nn.one_hot(jnp.argmax(index, -1), num_arms)
             logits = jnp.where(choice > 0, 0.0, -jnp.inf)
-            return (actions, rewards, t + 1), StepOutput(logits, jnp.zeros(actions.shape[0]))
+            return StepOutput(logits, jnp.zeros(actions.shape[0]))
 
-        return Policy(initial_carry, act)
+        return Policy(initial_carry, readout, memory_input=memory_input, memory_step=memory_step)
 
 
 class SlidingWindowUCB(UCB):
