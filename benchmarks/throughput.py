@@ -13,6 +13,7 @@ compilation cache): one JSON line per method and one for the whole, env steps/s 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import resource
 import tempfile
@@ -23,7 +24,7 @@ import jax.numpy as jnp
 
 import importjax
 from importjax.config import Shape, stack_hparams
-from importjax.execution import configure_cpu_runtime, init_runs
+from importjax.execution import ExecutionPolicy, configure_cpu_runtime, init_runs
 from importjax.methods import METHODS
 from importjax.presets import PRESETS
 from importjax.problems import make_problem
@@ -80,72 +81,72 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
 PAPER_SCENARIOS = {"paper-table1": "table1", "paper-table2": "table2", "paper-table3": "table3"}
 
 
-def make_sweep(**spec):
-    """A planned sweep of `spec` (SweepSpec fields); also for versions before SweepSpec (before/after)."""
-    if hasattr(importjax, "SweepSpec"):
-        return importjax.Sweep.create(importjax.SweepSpec(**spec))
-    return importjax.Sweep.create(**spec)
-
-
-def measure_preset(scenario: str, eval_every: int, chunks: int, seeds: int = 3) -> list[dict]:
-    """Every learning method of the preset on each setting in turn; per group, one chunk to compile
-    (its time less one timed chunk's is the compile time), then `chunks` timed chunks."""
+def measure_preset(scenario: str, eval_every: int, chunks: int, concurrent_groups: int | None) -> list[dict]:
+    """Every learning method of the preset, each setting in turn as `reproduce` runs it: one chunk of
+    every group to compile, then `chunks` timed chunks. Per method: its env steps over the time its
+    groups' chunks took (they may overlap in time: `concurrent_groups`); the whole: every env step
+    over the wall time of the timed chunks."""
     preset = PRESETS[PAPER_SCENARIOS[scenario]]
     methods = [m for m in preset.methods if importjax.METHODS[m].learns]
     _, grid = preset.budget("quick")
-    totals = {m: {"env_steps": 0, "run_s": 0.0, "compile_s": 0.0, "groups": 0} for m in methods}
+    policy = ExecutionPolicy.for_backend()
+    if concurrent_groups is not None:
+        policy = dataclasses.replace(policy, concurrent_groups=concurrent_groups)
+    totals = {m: {"env_steps": 0, "busy_s": 0.0, "compile_s": 0.0} for m in methods}
+    wall, compile_wall = 0.0, 0.0
     for setting in preset.settings:
-        sweep = make_sweep(
+        spec = importjax.SweepSpec(
             env=setting.env,
             env_options=setting.options,
             methods=methods,
-            seeds=seeds,
+            seeds=3,
             total_env_steps=2**31 - 1,
             grid=grid,
             eval_every=eval_every,
         )
+        sweep = importjax.Sweep.create(spec, policy)
+        sweep.start()
+        started = time.perf_counter()
+        sweep.step()
+        first_wall = time.perf_counter() - started
+        before = {id(run): (int(run.state.env_steps.sum()), run.busy_seconds) for _, run in sweep.group_runs}
+        started = time.perf_counter()
+        for _ in range(chunks):
+            sweep.step()
+        timed_wall = time.perf_counter() - started
+        wall += timed_wall
+        compile_wall += first_wall - timed_wall / chunks
         for name, run in sweep.group_runs:
-            run.start()
-            started = time.perf_counter()
-            run.step()
-            jax.block_until_ready(run.state)
-            first = time.perf_counter() - started
-            before = int(run.state.env_steps.sum())
-            started = time.perf_counter()
-            for _ in range(chunks):
-                run.step()
-            jax.block_until_ready(run.state)
-            run_s = time.perf_counter() - started
+            steps, busy = before[id(run)]
             total = totals[name]
-            total["env_steps"] += int(run.state.env_steps.sum()) - before
-            total["run_s"] += run_s
-            total["compile_s"] = max(total["compile_s"], first - run_s / chunks)
-            total["groups"] += 1
+            total["env_steps"] += int(run.state.env_steps.sum()) - steps
+            total["busy_s"] += run.busy_seconds - busy
+            total["compile_s"] = max(total["compile_s"], busy - (run.busy_seconds - busy) / chunks)
         jax.clear_caches()
-    rows = []
-    for name, total in totals.items():
-        rows.append(
-            {
-                "scenario": scenario,
-                "method": name,
-                "settings": total["groups"],
-                "eval_every": eval_every,
-                "env_steps": total["env_steps"],
-                "run_s": round(total["run_s"], 2),
-                "env_steps_per_s": round(total["env_steps"] / total["run_s"]),
-                "max_compile_s": round(total["compile_s"], 1),
-            }
-        )
-    steps, seconds = sum(r["env_steps"] for r in rows), sum(r["run_s"] for r in rows)
+    rows = [
+        {
+            "scenario": scenario,
+            "method": name,
+            "eval_every": eval_every,
+            "concurrent_groups": policy.concurrent_groups,
+            "env_steps": total["env_steps"],
+            "busy_s": round(total["busy_s"], 2),
+            "env_steps_per_busy_s": round(total["env_steps"] / total["busy_s"]),
+            "max_compile_s": round(total["compile_s"], 1),
+        }
+        for name, total in totals.items()
+    ]
+    steps = sum(r["env_steps"] for r in rows)
     rows.append(
         {
             "scenario": scenario,
             "method": "all",
             "eval_every": eval_every,
+            "concurrent_groups": policy.concurrent_groups,
             "env_steps": steps,
-            "run_s": round(seconds, 2),
-            "env_steps_per_s": round(steps / seconds),
-            "max_compile_s": max(r["max_compile_s"] for r in rows),
+            "wall_s": round(wall, 2),
+            "env_steps_per_s": round(steps / wall),
+            "compile_wall_s": round(compile_wall, 1),
             "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024),
         }
     )
@@ -163,13 +164,16 @@ def main() -> None:
         "--eval-every", type=int, help="updates between evaluations (default 40; paper-*: 10, the paper's)"
     )
     parser.add_argument("--direct", action="store_true", help="differentiate through the rollouts themselves")
-    parser.add_argument("--chunks", type=int, default=3, help="timed chunks per group (paper-* scenarios)")
+    parser.add_argument("--chunks", type=int, default=3, help="timed chunks per setting (paper-*)")
+    parser.add_argument(
+        "--concurrent-groups", type=int, help="paper-*: groups at a time (default: the policy's)"
+    )
     args = parser.parse_args()
     if args.scenario in PAPER_SCENARIOS:
         cache = tempfile.mkdtemp(prefix="importjax-bench-cache-")  # cold, as a first reproduction is
         jax.config.update("jax_compilation_cache_dir", cache)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-        for row in measure_preset(args.scenario, args.eval_every or 10, args.chunks):
+        for row in measure_preset(args.scenario, args.eval_every or 10, args.chunks, args.concurrent_groups):
             print(json.dumps(row), flush=True)
         return
     for scenario in SCENARIOS if args.scenario == "all" else [args.scenario]:

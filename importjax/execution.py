@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -34,12 +36,16 @@ class ExecutionPolicy:
     # Initialise runs one at a time: on a 2-core CPU the vmapped init of 8 or more runs wedged XLA's
     # client (every thread in futex_wait, forever) about half the time; init is cheap either way.
     init_one_at_a_time: bool = False
+    # Groups whose chunks run at the same time, one thread each: at the paper's 4 episodes per update
+    # one group's program keeps about one CPU core busy.
+    concurrent_groups: int = 1
 
     @classmethod
     def for_backend(cls, backend: str | None = None) -> ExecutionPolicy:
-        """The CPU workarounds on the CPU backend, none elsewhere."""
+        """The CPU workarounds and one group per core on the CPU backend, none elsewhere."""
         if (backend or jax.default_backend()) == "cpu":
-            return cls(stepwise_image_updates=True, init_one_at_a_time=True)
+            cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+            return cls(stepwise_image_updates=True, init_one_at_a_time=True, concurrent_groups=cores or 1)
         return cls()
 
 
@@ -98,6 +104,7 @@ class GroupRun:
     policy: ExecutionPolicy
     state: RunState | None = None
     records: list[EvalRecord] = dataclasses.field(default_factory=list)
+    busy_seconds: float = 0.0  # wall time spent in `step` (compilation included)
 
     def __post_init__(self):
         self._init = jax.jit(self.trainer.init)
@@ -149,6 +156,8 @@ class GroupRun:
         return bool(self.records) and bool(np.all(self._done(self.state)))
 
     def step(self) -> EvalRecord:
+        """One chunk: `evals_per_chunk` evaluation periods; returns their records."""
+        started = time.perf_counter()
         if self.stepwise:
             valid = self._training(self.state)
             for _ in range(self.trainer.eval_every):
@@ -158,6 +167,8 @@ class GroupRun:
         else:
             self.state, record = self._chunk(self.state, self.hparams, self.env_params, self.evals_per_chunk)
         self.records.append(record)
+        jax.block_until_ready(self.state)
+        self.busy_seconds += time.perf_counter() - started
         return record
 
     def stacked(self) -> EvalRecord:

@@ -165,11 +165,57 @@ class BeliefHead(nn.Module):
         return nn.Dense(outputs)(history)
 
 
+def log_gamma_sample(key: jax.Array, concentration: jax.Array, proposals: int = 4) -> jax.Array:
+    """log of an exact Gamma(concentration, 1) sample per element, vectorised.
+
+    Marsaglia and Tsang's rejection sampler for Gamma(α + 1), times U^(1/α) (exact for every α > 0),
+    in log space so that small α does not underflow. Each round draws `proposals` candidates per
+    element at once and keeps the first accepted; rounds repeat (a while loop) only while some element
+    has none, which at an acceptance rate ≥ 0.95 is about once in 10⁵ rounds of 4. jax.random.gamma
+    runs a while loop per element, which under vmap and scan costs every element the slowest one's
+    iterations; this was most of Thompson sampling's time on the bandits.
+    """
+    d = concentration + 1.0 - 1.0 / 3.0
+    c = 1.0 / jnp.sqrt(9.0 * d)
+    key_boost, key_rounds = jax.random.split(key)
+
+    def draw(round_index):
+        key_normal, key_uniform = jax.random.split(jax.random.fold_in(key_rounds, round_index))
+        x = jax.random.normal(key_normal, (proposals, *concentration.shape))
+        u = 1.0 - jax.random.uniform(key_uniform, (proposals, *concentration.shape))  # in (0, 1]
+        v = (1.0 + c * x) ** 3
+        log_v = jnp.log(jnp.where(v > 0, v, 1.0))
+        accepted = (v > 0) & (jnp.log(u) < 0.5 * x**2 + d - d * v + d * log_v)
+        first = jnp.argmax(accepted, 0)
+        return accepted.any(0), jnp.take_along_axis(log_v, first[None], 0)[0]
+
+    def another_round(loop):
+        round_index, done, log_v = loop
+        accepted, candidate = draw(round_index)
+        return round_index + 1, done | accepted, jnp.where(done, log_v, candidate)
+
+    done, log_v = draw(0)
+    _, _, log_v = jax.lax.while_loop(lambda loop: ~jnp.all(loop[1]), another_round, (1, done, log_v))
+    boost = jnp.log(1.0 - jax.random.uniform(key_boost, concentration.shape)) / concentration
+    return jnp.log(d) + log_v + boost
+
+
+class Beta(distrax.Beta):
+    """distrax's Beta with `log_gamma_sample`'s sampler (the same distribution, sampled faster)."""
+
+    def _sample_n(self, key: jax.Array, n: int) -> jax.Array:
+        shape = (n, *self.batch_shape)
+        key_1, key_0 = jax.random.split(key)
+        log_1 = log_gamma_sample(key_1, jnp.broadcast_to(self.alpha, shape))
+        log_0 = log_gamma_sample(key_0, jnp.broadcast_to(self.beta, shape))
+        return jnp.exp(log_1 - jnp.logaddexp(log_1, log_0))
+
+
 def belief_distribution(kind: str, raw: jax.Array) -> distrax.Distribution:
     """The distrax belief over μ_t for the family's task kind, from BeliefHead's outputs."""
     if kind == "Beta":
         concentration1, concentration0 = jnp.split(jax.nn.softplus(raw) + 1e-3, 2, -1)
-        return distrax.Independent(distrax.Beta(concentration1, concentration0), 1)
+        return distrax.Independent(Beta(concentration1, concentration0), 1)
     if kind == "Normal":
         mean, variance = jnp.split(raw, 2, -1)
         return distrax.MultivariateNormalDiag(mean, jnp.sqrt(jax.nn.sigmoid(variance)) + 1e-3)

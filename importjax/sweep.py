@@ -6,6 +6,7 @@ only loops over chunks of updates, which is where progress is reported and check
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -33,14 +34,15 @@ class Sweep:
     problem: Problem
     plans: dict[str, MethodPlan]
     runs: dict[str, list[GroupRun]]
+    policy: ExecutionPolicy
 
     @classmethod
     def create(cls, spec: SweepSpec, policy: ExecutionPolicy | None = None) -> Sweep:
         """Plan the groups of a (validated) spec; nothing compiles yet."""
         problem = spec.problem()
         plans = plan(problem, spec.methods, spec.grid)
-        runs = build_group_runs(spec, problem, plans, policy or ExecutionPolicy.for_backend())
-        return cls(spec, problem, plans, runs)
+        policy = policy or ExecutionPolicy.for_backend()
+        return cls(spec, problem, plans, build_group_runs(spec, problem, plans, policy), policy)
 
     @property
     def total_env_steps(self) -> int:
@@ -59,10 +61,18 @@ class Sweep:
         return all(run.done for _, run in self.group_runs)
 
     def step(self) -> None:
-        """One chunk of every group that still has budget left."""
-        for _, run in self.group_runs:
-            if not run.done:
+        """One chunk of every group that still has budget left (`policy.concurrent_groups` at a time).
+
+        Groups share nothing, so the order they run in changes no result."""
+        pending = [run for _, run in self.group_runs if not run.done]
+        workers = min(self.policy.concurrent_groups, len(pending))
+        if workers <= 1:
+            for run in pending:
                 run.step()
+            return
+        with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+            for future in [pool.submit(run.step) for run in pending]:
+                future.result()
 
     def env_steps_reached(self) -> dict[str, int]:
         """Per method, the env steps of its slowest run (the budget for methods that do not learn)."""

@@ -173,3 +173,29 @@ def test_fused_gru_is_flax_gru_cell():
     expected, _ = reference.apply({"params": weights}, hidden, inputs)
     got = GRU(6).apply({"params": fused}, hidden, inputs)
     np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("proposals", [1, 4])
+def test_gamma_sampler_is_exact(proposals):
+    """The vectorised Gamma sampler (TS's Beta belief) against scipy's CDF, with the while loop's extra
+    rounds exercised (one proposal per round: about 5 % of elements need another round)."""
+    import scipy.stats
+
+    from importjax.networks import log_gamma_sample
+
+    for concentration in (0.05, 0.3, 1.0, 3.0, 30.0):
+        log_samples = log_gamma_sample(jax.random.PRNGKey(3), jnp.full((50_000,), concentration), proposals)
+        samples = np.exp(np.asarray(log_samples, np.float64))  # float32 would underflow at small α
+        assert scipy.stats.kstest(samples, scipy.stats.gamma(concentration).cdf).pvalue > 1e-3
+
+
+def test_beta_belief_samples_the_beta_distribution():
+    from importjax.networks import Beta
+
+    a, b = jnp.array([0.5, 2.0, 8.0]), jnp.array([3.0, 2.0, 1.5])
+    samples = np.asarray(Beta(a, b).sample(seed=jax.random.PRNGKey(0), sample_shape=100_000))
+    mean = a / (a + b)
+    variance = a * b / ((a + b) ** 2 * (a + b + 1))
+    np.testing.assert_allclose(samples.mean(0), mean, atol=3e-3)
+    np.testing.assert_allclose(samples.var(0), variance, rtol=3e-2)
+    assert samples.min() >= 0 and samples.max() <= 1
