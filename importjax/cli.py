@@ -218,6 +218,7 @@ def reproduce(
     budget: str = "quick",
     seeds: int = 3,
     eval_episodes: int = 100,
+    eval_every: int = 10,
     out: Path | None = None,
     resume: bool = False,
     checkpoint_every: int = 1,
@@ -232,6 +233,7 @@ def reproduce(
             or a number of env steps (with the quick grid).
         seeds: seeds per configuration (the paper used 3).
         eval_episodes: validation and test episodes per evaluation.
+        eval_every: model updates between evaluations (the paper's appendix C: 10).
         out: output directory (default runs/PRESET-BUDGET).
         resume: continue an interrupted reproduction in --out.
         checkpoint_every: chunks between checkpoints.
@@ -242,7 +244,8 @@ def reproduce(
     out = out or Path("runs") / f"{preset}-{budget}"
     started = time.perf_counter()
     driver = _driver(checkpoint_every, quiet, tensorboard)
-    table = run_reproduction(preset, budget, seeds, eval_episodes, out, resume, driver)
+    check_positive_int("--eval-every", eval_every)
+    table = run_reproduction(preset, budget, seeds, eval_episodes, out, resume, driver, eval_every)
     print(table)
     print(f"{preset} ({budget}) took {time.perf_counter() - started:.0f} s; results in {out}/")
 

@@ -33,6 +33,7 @@ class Shape:
     task_embedding_size: int
     episodes_per_update: int = 32
     informed_fraction: float = 0.5
+    return_steps: int = 0  # L of Algorithm 2's L-step returns (A2C); 0: Monte-Carlo returns
 
     def split_episodes(self) -> tuple[int, int]:
         """(history episodes, informed episodes) of an update: (1 − λ)·M and λ·M."""
@@ -43,7 +44,9 @@ class Shape:
 VALUE_KEYS = tuple(f.name for f in dataclasses.fields(HParams))
 SHAPE_KEYS = tuple(f.name for f in dataclasses.fields(Shape))
 GRID_KEYS = VALUE_KEYS + SHAPE_KEYS
-INTEGER_SHAPE_KEYS = ("hidden_size", "task_embedding_size", "episodes_per_update")
+INTEGER_SHAPE_KEYS = ("hidden_size", "task_embedding_size", "episodes_per_update", "return_steps")
+# Keys a configuration shows (in summary.json and curves.csv) only when the grid names them.
+OPTIONAL_KEYS = ("return_steps",)
 
 
 def split_config(config: dict[str, Any]) -> tuple[dict[str, Any], Shape]:

@@ -26,6 +26,19 @@ def discounted_returns(trajectory: Trajectory, gamma: jax.Array) -> jax.Array:
     return returns
 
 
+def l_step_returns(trajectory: Trajectory, gamma: jax.Array, steps: int) -> jax.Array:
+    """Algorithm 2's L-step returns, (T, N): Σ_{k<L} γ^k r_{t+k} + γ^L V(s_{t+L}); an episode that
+    terminates first adds no bootstrap, and where t + L ≥ T the bootstrap is the truncation's V(s_T)."""
+    num_steps, num_envs = trajectory.rewards.shape
+    rewards = jnp.concatenate([trajectory.rewards, jnp.zeros((steps, num_envs))])  # zero after an end
+    values = jnp.concatenate([trajectory.values, trajectory.bootstrap_value[None]])  # (T + 1, N)
+    alive = jnp.concatenate([trajectory.alive, jnp.ones((1, num_envs), bool)])  # V(s_T) is 0 if ended
+    returns = sum(gamma**k * rewards[k : k + num_steps] for k in range(steps))
+    horizon = jnp.minimum(jnp.arange(num_steps) + steps, num_steps)
+    bootstrap = jnp.where(alive[horizon], jax.lax.stop_gradient(values[horizon]), 0.0)
+    return returns + gamma ** (horizon - jnp.arange(num_steps))[:, None].astype(jnp.float32) * bootstrap
+
+
 def episode_mean(per_step: jax.Array, trajectory: Trajectory) -> jax.Array:
     """Σ_t over alive steps, averaged over the buffer's episodes."""
     return jnp.sum(per_step * trajectory.alive) / trajectory.num_episodes
@@ -38,9 +51,15 @@ def policy_gradient_loss(
     critic_coef: jax.Array,
     use_critic: bool,
     pg_weight: jax.Array | float = 1.0,
+    return_steps: int = 0,
 ) -> jax.Array:
-    """A2C (advantage = return − V, entropy bonus, critic loss) or REINFORCE (no critic)."""
-    returns = discounted_returns(trajectory, gamma)
+    """A2C (advantage = return − V, entropy bonus, critic loss) or REINFORCE (no critic).
+
+    Returns are Monte-Carlo (`return_steps` 0), or L-step (`l_step_returns`) under A2C."""
+    if return_steps and use_critic:
+        returns = l_step_returns(trajectory, gamma, return_steps)
+    else:
+        returns = discounted_returns(trajectory, gamma)
     baseline = trajectory.values if use_critic else jnp.zeros_like(returns)
     advantage = jax.lax.stop_gradient(returns - baseline)
     policy = distrax.Categorical(logits=trajectory.logits)

@@ -6,7 +6,7 @@ import dataclasses
 import itertools
 from collections.abc import Mapping, Sequence
 
-from importjax.config import HParams, Shape, split_config
+from importjax.config import OPTIONAL_KEYS, HParams, Shape, split_config
 from importjax.methods import METHODS, Method
 from importjax.problems import Problem
 
@@ -49,7 +49,8 @@ def method_configs(
     for combo in itertools.product(*(grid[k] for k in relevant)):
         full = {**defaults, **dict(zip(relevant, combo, strict=True)), **method.fixed_values}
         values, shape = split_config(full)
-        configs.append(Config({k: full[k] for k in keys}, values, shape))
+        shown = {k: full[k] for k in keys if k not in OPTIONAL_KEYS or k in grid}
+        configs.append(Config(shown, values, shape))
     return configs
 
 

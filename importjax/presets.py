@@ -16,6 +16,8 @@ PAPER_GRID = {
     "beta": [1.0, 1e-1, 1e-2, 1e-3],
     "informed_fraction": [0.5, 0.75],
 }
+# The paper evaluates on 100 validation and 100 test episodes every 10 model updates (its appendix C).
+PAPER_EVAL_EVERY = 10
 # One configuration: the paper's M = 4 and η = 3e-3, the sweep's defaults otherwise. Per env step, M = 4
 # learns faster than the sweep's default M = 32 (acrobot, ρ = 0.05, 4e5 steps: TI -268 vs -371, informed
 # -288 vs -368).
@@ -51,9 +53,15 @@ class Preset:
         return int(budget), self.quick_grid
 
     def spec(
-        self, setting: Setting, budget: str | int, seeds: int = 3, eval_episodes: int = 100
+        self,
+        setting: Setting,
+        budget: str | int,
+        seeds: int = 3,
+        eval_episodes: int = 100,
+        eval_every: int | None = PAPER_EVAL_EVERY,
     ) -> SweepSpec:
-        """The sweep of one setting at `budget`."""
+        """The sweep of one setting at `budget`, evaluated every `eval_every` updates (the paper's 10;
+        None: about 40 evaluations per run, as before this default)."""
         total_env_steps, grid = self.budget(budget)
         return SweepSpec(
             env=setting.env,
@@ -62,6 +70,7 @@ class Preset:
             seeds=seeds,
             total_env_steps=total_env_steps,
             grid=grid,
+            eval_every=eval_every,
             eval_episodes=eval_episodes,
             algorithm=self.algorithm,
         )

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import jax
 
-from importjax.presets import PRESETS, Preset
+from importjax.presets import PAPER_EVAL_EVERY, PRESETS, Preset
 from importjax.report import table_markdown, write_atomic
 from importjax.runs import prepare_directory, run_sweep, sweep_config
 from importjax.spec import SweepError
@@ -39,6 +39,7 @@ def reproduce(
     out: Path,
     resume: bool,
     run_setting: RunSetting | None = None,
+    eval_every: int = PAPER_EVAL_EVERY,
 ) -> str:
     """Run every setting of `preset` not finished yet in `out`, then write and return its table.md.
 
@@ -48,7 +49,8 @@ def reproduce(
     spec = check_preset(preset, budget)
     config = {"command": "reproduce", "preset": preset, "budget": budget, "seeds": seeds}
     config["eval_episodes"] = eval_episodes
-    specs = {s.name: spec.spec(s, budget, seeds, eval_episodes) for s in spec.settings}
+    config["eval_every"] = eval_every
+    specs = {s.name: spec.spec(s, budget, seeds, eval_episodes, eval_every) for s in spec.settings}
     out = prepare_directory(out, config, resume)
     out.mkdir(parents=True, exist_ok=True)
     if not resume:

@@ -73,7 +73,7 @@ def read_spec(directory: Path) -> SweepSpec:
 
         preset = PRESETS[config["preset"]]
         setting = next(s for s in preset.settings if s.name == config["setting"])
-        return preset.spec(setting, config["budget"], config["seeds"], config["eval_episodes"])
+        return preset.spec(setting, config["budget"], config["seeds"], config["eval_episodes"], None)
     return SweepSpec.from_json(config)
 
 

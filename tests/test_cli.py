@@ -192,6 +192,7 @@ def test_the_paper_budget_plans_the_papers_table5_grid():
     sweep = Sweep.create(preset.spec(preset.settings[1], "paper"))
     configs = {name: plan.configs for name, plan in sweep.plans.items()}
     assert sweep.total_env_steps == 10**7 and sweep.spec.env_options == {"rho": 0.05}
+    assert sweep.spec.eval_every == 10  # the paper's appendix C: every 10 model updates
     assert len(configs["import"]) == 2 * 3 * 3 * 4 * 2  # η, λ_h, λ_c, β, λ: the paper's 144
     assert len(configs["rnn"]) == 2 * 3 * 3
     assert all(c["episodes_per_update"] == 4 for cs in configs.values() for c in cs)  # bs = 4

@@ -17,6 +17,14 @@ from importjax.problems import Problem
 from importjax.rollout import Policy, StepOutput, Trajectory, replay, rollout_together
 
 LossTerms = dict[str, jax.Array]
+# The shape keys of methods that fill a λ share of each update with π_μ's episodes (IMPORT, TS).
+INFORMED_BUFFER_SHAPE_KEYS = (
+    "hidden_size",
+    "task_embedding_size",
+    "episodes_per_update",
+    "informed_fraction",
+    "return_steps",
+)
 
 
 class Method:
@@ -27,7 +35,7 @@ class Method:
     groups: ClassVar[tuple[str, ...]]  # parameter groups it trains (the critic only under A2C)
     # Grid keys that change this method's behaviour (others are ignored in its grid).
     value_keys: ClassVar[tuple[str, ...]] = ("lr", "entropy_coef", "critic_coef", "gamma")
-    shape_keys: ClassVar[tuple[str, ...]] = ("hidden_size", "episodes_per_update")
+    shape_keys: ClassVar[tuple[str, ...]] = ("hidden_size", "episodes_per_update", "return_steps")
     # Values this method always uses, whatever the grid says (IMPORT(β=0) fixes β).
     fixed_values: ClassVar[dict[str, float]] = {}
     # Grid values tried when the sweep's grid names none of these keys (UCB's exploration constant).
@@ -138,6 +146,7 @@ class Method:
             hparams.critic_coef,
             self.problem.use_critic,
             pg_weight,
+            self.shape.return_steps,
         )
 
     def history_embedding(self, params: Params, history: jax.Array) -> jax.Array:

@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 
 from importjax.losses import episode_mean
-from importjax.methods.base import Method
+from importjax.methods.base import INFORMED_BUFFER_SHAPE_KEYS, Method
 
 
 class Import(Method):
@@ -20,7 +20,7 @@ class Import(Method):
     label = "IMPORT(β>0)"
     groups = ("history_encoder", "history_embedding", "task_embedding", "policy_head", "critic")
     value_keys = (*Method.value_keys, "beta")
-    shape_keys = ("hidden_size", "task_embedding_size", "episodes_per_update", "informed_fraction")
+    shape_keys = INFORMED_BUFFER_SHAPE_KEYS
 
     @property
     def latent_size(self):

@@ -7,7 +7,7 @@ Each update trains π_μ by A2C on λ·M informed episodes and the GRU belief by
 import jax
 
 from importjax.losses import episode_mean
-from importjax.methods.base import Method
+from importjax.methods.base import INFORMED_BUFFER_SHAPE_KEYS, Method
 from importjax.networks import belief_sample_to_task, belief_target
 from importjax.rollout import Policy
 
@@ -16,7 +16,7 @@ class ThompsonSampling(Method):
     name = "ts"
     label = "TS"
     groups = ("history_encoder", "belief", "task_embedding", "policy_head", "critic")
-    shape_keys = ("hidden_size", "task_embedding_size", "episodes_per_update", "informed_fraction")
+    shape_keys = INFORMED_BUFFER_SHAPE_KEYS
 
     @property
     def latent_size(self):

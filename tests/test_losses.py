@@ -1,0 +1,39 @@
+"""Returns: Algorithm 2's L-step returns against a hand-computed example, and Monte-Carlo as their limit."""
+
+import jax.numpy as jnp
+import numpy as np
+
+from importjax.losses import discounted_returns, l_step_returns
+from importjax.rollout import Trajectory
+
+
+def trajectory() -> Trajectory:
+    """Two episodes of T = 4: the first runs to truncation (V(s_T) = 50), the second ends at step 1."""
+    zeros = jnp.zeros((4, 2))
+    return Trajectory(
+        obs=zeros,
+        prev_actions=zeros,
+        actions=zeros,
+        rewards=jnp.array([[1.0, 1.0], [2.0, 1.0], [3.0, 0.0], [4.0, 0.0]]),
+        alive=jnp.array([[True, True], [True, True], [True, False], [True, False]]),
+        terminated=jnp.array([[False, False], [False, True], [False, False], [False, False]]),
+        tasks=zeros,
+        logits=zeros,
+        values=jnp.array([[10.0, 5.0], [20.0, 6.0], [30.0, 7.0], [40.0, 8.0]]),
+        extras=(),
+        bootstrap_value=jnp.array([50.0, 0.0]),
+        act_keys=zeros,
+    )
+
+
+def test_two_step_returns_by_hand():
+    # γ = 0.5, L = 2: G_t = r_t + γ r_{t+1} + γ² V(s_{t+2}); at t = 3, r_3 + γ V(s_T); no bootstrap once
+    # the second episode has terminated.
+    expected = [[1 + 1 + 0.25 * 30, 1 + 0.5], [2 + 1.5 + 0.25 * 40, 1], [3 + 2 + 0.25 * 50, 0], [4 + 25, 0]]
+    np.testing.assert_allclose(l_step_returns(trajectory(), 0.5, 2), expected)
+
+
+def test_returns_longer_than_the_episode_are_monte_carlo():
+    np.testing.assert_allclose(
+        l_step_returns(trajectory(), 0.5, 10), discounted_returns(trajectory(), 0.5), rtol=1e-6
+    )
