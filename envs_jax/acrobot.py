@@ -39,6 +39,7 @@ class AcrobotParams(environment.EnvParams):
     split: int = core.TRAIN
     torque_noise_max: float = 0.1
     max_steps_in_episode: int = 500
+    task_scale: float = 1.0  # μ = task_scale · draw (0: gymnasium's Acrobot-v1 physics throughout)
 
 
 def physics(mu: jax.Array) -> dict[str, jax.Array]:
@@ -103,6 +104,7 @@ class Acrobot(core.BoxTaskEnvironment):
     params_type = AcrobotParams
     param_checks = {
         **core.RHO_CHECK,
+        **core.TASK_SCALE_CHECK,
         **core.STEPS_CHECK,
         "torque_noise_max": (lambda v: v >= 0, "a number >= 0"),
     }

@@ -173,7 +173,8 @@ class BoxTaskEnvironment(TaskEnvironment):
 
     def task_from_uniforms(self, uniforms: jax.Array, params: Any) -> TaskFields:
         fresh = 2.0 * uniforms - 1.0
-        return {"task": task_from_split(uniforms[0], params.split, fresh, self.eval_pools)}
+        task = task_from_split(uniforms[0], params.split, fresh, self.eval_pools)
+        return {"task": params.task_scale * task}
 
     def task_space(self, params: Any = None) -> spaces.Box:
         return spaces.Box(-1.0, 1.0, (self.task_dim,), jnp.float32)
@@ -240,4 +241,6 @@ def probability(value: float) -> bool:
 
 
 RHO_CHECK = {"rho": (probability, "a probability in [0, 1]")}
+# μ = task_scale · (a draw in [-1, 1]^D): 0 holds every task at μ = 0 (for Acrobot, gymnasium's physics).
+TASK_SCALE_CHECK = {"task_scale": (probability, "a number in [0, 1]")}
 STEPS_CHECK = {"max_steps_in_episode": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1")}

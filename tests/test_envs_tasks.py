@@ -480,3 +480,19 @@ def test_step_and_step_env_share_the_dynamics(family):
     assert going.all()
     # The two compiled graphs may fuse differently (FMA): equal to a few float32 ulps.
     chex.assert_trees_all_close(stepped[:3], direct[:3], rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("family", ["cartpole", "acrobot"])
+def test_task_scale_scales_every_split_and_zero_holds_mu_at_zero(family):
+    keys = jax.random.split(jax.random.PRNGKey(0), 64)
+    for split in ("train", "val", "test"):
+        env, params = envs_jax.make(family, split=split)
+
+        def tasks(scale, env=env, params=params):
+            states = jax.vmap(env.reset_env, in_axes=(0, None))(keys, params.replace(task_scale=scale))[1]
+            return np.asarray(jax.vmap(env.task)(states))
+
+        full = tasks(1.0)
+        assert np.abs(full).max() > 0.5
+        np.testing.assert_allclose(tasks(0.5), 0.5 * full, rtol=1e-6)
+        np.testing.assert_array_equal(tasks(0.0), 0.0)
