@@ -23,9 +23,10 @@ def summary_of(env, options, methods, total_env_steps, grid=None):
 
 
 def test_informed_policy_balances_cartpole():
-    # Measured: 95.97 (std 0.22 over seeds) at 5e6 steps; 94.74 with the default lr 3e-3, entropy 1e-2.
+    # Measured at 5e6 steps with entropy 1e-3: lr 3e-3 gives 95.8, 95.8, 96.3 over the seeds; lr 1e-2
+    # (used here until 8a312c8, whose code gives the same) 95.8, 96.8, 37.7: one seed collapses.
     methods = summary_of(
-        "cartpole", {"rho": 0.05}, ["informed"], 5_000_000, {"lr": [1e-2], "entropy_coef": [1e-3]}
+        "cartpole", {"rho": 0.05}, ["informed"], 5_000_000, {"lr": [3e-3], "entropy_coef": [1e-3]}
     )
     informed = methods["informed"]
     assert not informed["diverged_configs"]
