@@ -10,6 +10,7 @@ from envs_jax.acrobot import Acrobot
 from envs_jax.bandit import Bandit
 from envs_jax.cartpole import CartPole, CartPoleTask
 from envs_jax.core import POOL_SIZE, SPLITS, TaskEnvironment, TaskOptionError
+from envs_jax.domains import Domain, DomainError
 from envs_jax.maze2d import Maze2d
 from envs_jax.maze3d import Maze3d, save_frame
 
@@ -27,7 +28,7 @@ def make(name: str, **options: Any) -> tuple[TaskEnvironment, Any]:
     """Build a family by name: returns (env, params); shape options go to the constructor."""
     if name not in FAMILIES:
         raise TaskOptionError(f"env: got {name!r}, allowed: {', '.join(FAMILIES)}")
-    env = FAMILIES[name](**options)
+    env = FAMILIES[name](**FAMILIES[name].check_options(options))
     return env, env.default_params
 
 
@@ -41,6 +42,8 @@ _register()
 
 __all__ = [
     "FAMILIES",
+    "Domain",
+    "DomainError",
     "POOL_SIZE",
     "SPLITS",
     "TaskEnvironment",

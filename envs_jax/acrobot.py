@@ -15,6 +15,7 @@ from flax import struct
 from gymnax.environments import environment, spaces
 
 from envs_jax import core
+from envs_jax.domains import real
 
 TASK_DIM = 7
 DT = 0.2
@@ -102,12 +103,7 @@ class Acrobot(core.BoxTaskEnvironment):
 
     gymnax_id = "Acrobot-importjax"
     params_type = AcrobotParams
-    param_checks = {
-        **core.RHO_CHECK,
-        **core.TASK_SCALE_CHECK,
-        **core.STEPS_CHECK,
-        "torque_noise_max": (lambda v: v >= 0, "a number >= 0"),
-    }
+    option_domains = {**core.RHO, **core.TASK_SCALE, **core.MAX_STEPS, "torque_noise_max": real(0.0, 1.0)}
 
     task_dim = TASK_DIM
     init_uniforms = 4

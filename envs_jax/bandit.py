@@ -8,6 +8,7 @@ from flax import struct
 from gymnax.environments import environment, spaces
 
 from envs_jax import core
+from envs_jax.domains import PROBABILITY, integer
 
 
 @struct.dataclass
@@ -39,17 +40,16 @@ class Bandit(core.TaskEnvironment):
     params_type = BanditParams
     init_uniforms = 0
     transition_uniforms = 1  # the Bernoulli reward; task_uniforms (K + 1) is set per instance
-    param_checks = {
-        "mu_max": (core.probability, "a probability in [0, 1]"),
-        "mu_min": (core.probability, "a probability in [0, 1]"),
-        **core.RHO_CHECK,
-        **core.STEPS_CHECK,
+    option_domains = {
+        "num_arms": integer(2, 1024),
+        "mu_max": PROBABILITY,
+        "mu_min": PROBABILITY,
+        **core.RHO,
+        **core.MAX_STEPS,
     }
 
     def __init__(self, num_arms: int = 5, **param_options):
-        if not isinstance(num_arms, int) or isinstance(num_arms, bool) or num_arms < 2:
-            raise core.TaskOptionError(f"num_arms: got {num_arms!r}, allowed: an integer >= 2")
-        self.num_arms = num_arms
+        self.num_arms = num_arms = self.checked_option("num_arms", num_arms)
         self.task_uniforms = num_arms + 1
         super().__init__(**param_options)
 

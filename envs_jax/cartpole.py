@@ -14,6 +14,7 @@ from flax import struct
 from gymnax.environments import environment, spaces
 
 from envs_jax import core
+from envs_jax.domains import integer
 
 TASK_DIM = 5
 TAU = 0.02
@@ -81,7 +82,7 @@ class CartPole(core.BoxTaskEnvironment):
 
     gymnax_id = "CartPole-importjax"
     params_type = CartPoleParams
-    param_checks = {**core.RHO_CHECK, **core.STEPS_CHECK, **core.TASK_SCALE_CHECK}
+    option_domains = {**core.RHO, **core.MAX_STEPS, **core.TASK_SCALE}
 
     task_dim = TASK_DIM
     init_uniforms = 4
@@ -124,12 +125,11 @@ class CartPoleTask(CartPole):
     """CartPole whose descriptor is a one-hot id among R training tasks (zeros outside `train`)."""
 
     gymnax_id = "CartPoleTask-importjax"
+    option_domains = {"num_train_tasks": integer(1, 10_000), **CartPole.option_domains}
     task_uniforms = 1
 
     def __init__(self, num_train_tasks: int = 10, **param_options):
-        if not isinstance(num_train_tasks, int) or isinstance(num_train_tasks, bool) or num_train_tasks < 1:
-            raise core.TaskOptionError(f"num_train_tasks: got {num_train_tasks!r}, allowed: an integer >= 1")
-        self.num_train_tasks = num_train_tasks
+        self.num_train_tasks = num_train_tasks = self.checked_option("num_train_tasks", num_train_tasks)
         super().__init__(**param_options)
         train_keys = jax.random.split(jax.random.PRNGKey(core.POOL_SEEDS[core.TEST] + 1), num_train_tasks)
         self.train_pool = jax.vmap(self.pool_draw)(train_keys)

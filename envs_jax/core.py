@@ -18,6 +18,8 @@ import jax.numpy as jnp
 import numpy as np
 from gymnax.environments import environment, spaces
 
+from envs_jax.domains import PROBABILITY, Domain, DomainError, check_all, integer
+
 SPLITS = ("train", "val", "test")
 TRAIN, VAL, TEST = 0, 1, 2
 POOL_SIZE = 100
@@ -27,8 +29,8 @@ POOL_SEEDS = {VAL: 1_000_003, TEST: 2_000_003}
 TaskFields = dict[str, jax.Array]
 
 
-class TaskOptionError(ValueError):
-    """An environment option is unknown or out of range."""
+class TaskOptionError(DomainError):
+    """An environment option is unknown or outside its declared domain."""
 
 
 def split_index(split: str | int) -> int:
@@ -53,15 +55,16 @@ class TaskEnvironment(environment.Environment):
     `max_steps_in_episode`), `get_obs`, and three random hooks written from U[0, 1) numbers:
     `task_from_uniforms`, `initial_state_from_uniforms` and `transition_from_uniforms`, consuming
     `task_uniforms`, `init_uniforms` and `transition_uniforms` numbers. A step then draws all its
-    randoms with one generator call. Constructor keyword options that are fields of `params_type`
-    set the default params. A family with held-out tasks defines `pool_draw`; the constructor then
-    builds `val_pool`, `test_pool` and `eval_pools` (see `stack_pools`) from it.
+    randoms with one generator call. `option_domains` declares every keyword option (the constructor's
+    and those that are fields of `params_type`, which set the default params) with its allowed values.
+    A family with held-out tasks defines `pool_draw`; the constructor then builds `val_pool`,
+    `test_pool` and `eval_pools` (see `stack_pools`) from it.
     """
 
     gymnax_id: ClassVar[str]
     params_type: ClassVar[type]
-    # Range checks for params fields: name -> (predicate, description of the allowed values).
-    param_checks: ClassVar[Mapping[str, tuple[Callable[[Any], bool], str]]] = {}
+    # Every keyword option of the family and its allowed values (besides `split`).
+    option_domains: ClassVar[Mapping[str, Domain]] = {}
     task_uniforms: int
     init_uniforms: int
     transition_uniforms: int
@@ -70,7 +73,7 @@ class TaskEnvironment(environment.Environment):
 
     def __init__(self, **param_options: Any):
         super().__init__()
-        self._default_params = make_params(self.params_type, self.param_checks, param_options)
+        self._default_params = make_params(self.params_type, self.option_domains, param_options)
         self.check_params(self._default_params)
         if self.pool_draw is not None:
             self.val_pool = build_pool(self.pool_draw, VAL)
@@ -79,6 +82,17 @@ class TaskEnvironment(environment.Environment):
 
     def check_params(self, params: Any) -> None:
         """Cross-field checks of the default params (raise `TaskOptionError`)."""
+
+    @classmethod
+    def check_options(cls, options: Mapping[str, Any]) -> dict[str, Any]:
+        """`options` checked against `option_domains` (and normalised), before anything is built."""
+        split = {"split": options["split"]} if "split" in options else {}
+        rest = {k: v for k, v in options.items() if k != "split"}
+        return {**check_all(rest, cls.option_domains, "env option", TaskOptionError), **split}
+
+    def checked_option(self, name: str, value: Any) -> Any:
+        """A constructor option checked against its declared domain."""
+        return self.option_domains[name].check(name, value, TaskOptionError)
 
     @property
     def default_params(self) -> Any:
@@ -220,27 +234,22 @@ def task_from_split(uniform: jax.Array, split: jax.Array, fresh: Any, pools: Any
     return jax.tree.map(lambda f, p: jnp.where(split == TRAIN, f, p), fresh, picked)
 
 
-def make_params(params_type: type, checks: Mapping, options: Mapping[str, Any]) -> Any:
-    """Build params from keyword options, refusing unknown names and out-of-range values."""
+def make_params(params_type: type, domains: Mapping[str, Domain], options: Mapping[str, Any]) -> Any:
+    """Build params from keyword options, refusing unknown names and values outside their domains."""
     fields = {f.name for f in dataclasses.fields(params_type)}
     values = dict(options)
     for name, value in values.items():
-        if name not in fields:
-            raise TaskOptionError(f"unknown option {name!r}; allowed: {', '.join(sorted(fields))}")
         if name == "split":
             values[name] = split_index(value)
-        elif name in checks:
-            ok, allowed = checks[name]
-            if not isinstance(value, int | float) or isinstance(value, bool) or not ok(value):
-                raise TaskOptionError(f"{name}: got {value!r}, allowed: {allowed}")
+        elif name not in fields or name not in domains:
+            allowed = ", ".join(sorted(n for n in fields if n in domains))
+            raise TaskOptionError(f"env option: unknown {name!r}; allowed: {allowed}, split")
+        else:
+            values[name] = domains[name].check(name, value, TaskOptionError)
     return params_type(**values)
 
 
-def probability(value: float) -> bool:
-    return 0.0 <= value <= 1.0
-
-
-RHO_CHECK = {"rho": (probability, "a probability in [0, 1]")}
+RHO = {"rho": PROBABILITY}
 # μ = task_scale · (a draw in [-1, 1]^D): 0 holds every task at μ = 0 (for Acrobot, gymnasium's physics).
-TASK_SCALE_CHECK = {"task_scale": (probability, "a number in [0, 1]")}
-STEPS_CHECK = {"max_steps_in_episode": (lambda v: isinstance(v, int) and v >= 1, "an integer >= 1")}
+TASK_SCALE = {"task_scale": PROBABILITY}
+MAX_STEPS = {"max_steps_in_episode": integer(1, 100_000)}

@@ -13,6 +13,7 @@ from flax import struct
 from gymnax.environments import environment, spaces
 
 from envs_jax import core
+from envs_jax.domains import choice
 
 HALF_WIDTH = 6
 GOAL_1 = (-5, 5)
@@ -42,15 +43,13 @@ class MazeWorld(core.TaskEnvironment):
     """World, dynamics, rewards and task of the maze; subclasses choose the observation."""
 
     params_type = MazeParams
-    param_checks = {**core.RHO_CHECK, **core.STEPS_CHECK}
+    option_domains = {"scenario": choice(*SCENARIOS), **core.RHO, **core.MAX_STEPS}
     task_uniforms = 1
     init_uniforms = 0
     transition_uniforms = 0
 
     def __init__(self, scenario: str = "A", **param_options):
-        if scenario not in SCENARIOS:
-            raise core.TaskOptionError(f"scenario: got {scenario!r}, allowed: {', '.join(SCENARIOS)}")
-        self.scenario = scenario
+        self.scenario = scenario = self.checked_option("scenario", scenario)
         self.sign = jnp.array(SCENARIOS[scenario]["sign"], jnp.int32)
         self.start = jnp.array(SCENARIOS[scenario]["start"], jnp.int32)
         super().__init__(**param_options)

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from gymnax.environments import spaces
 
-from envs_jax import core
+from envs_jax.domains import integer, real
 from envs_jax.maze2d import GOAL_1, GOAL_2, HALF_WIDTH, HEADING_STEPS, MazeState, MazeWorld
 
 ROOM_HALF_SIZE = HALF_WIDTH + 0.5  # walls enclose the 13 × 13 cells
@@ -94,6 +94,12 @@ class Maze3d(MazeWorld):
     """Observation (height, width, 4): the first-person RGB view and the sign channel."""
 
     gymnax_id = "Maze3d-importjax"
+    option_domains = {
+        **MazeWorld.option_domains,
+        "width": integer(4, 2048),  # pixels
+        "height": integer(4, 2048),
+        "field_of_view_degrees": real(0.0, 180.0, low_open=True, high_open=True),
+    }
 
     def __init__(
         self,
@@ -103,12 +109,8 @@ class Maze3d(MazeWorld):
         field_of_view_degrees: float = 90.0,
         **param_options,
     ):
-        for name, value in (("width", width), ("height", height)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 4:
-                raise core.TaskOptionError(f"{name}: got {value!r}, allowed: an integer >= 4 (pixels)")
-        fov = field_of_view_degrees
-        if isinstance(fov, bool) or not isinstance(fov, int | float) or not 0 < fov < 180:
-            raise core.TaskOptionError(f"field_of_view_degrees: got {fov!r}, allowed: a number in (0, 180)")
+        width, height = self.checked_option("width", width), self.checked_option("height", height)
+        fov = self.checked_option("field_of_view_degrees", field_of_view_degrees)
         super().__init__(scenario, **param_options)
         self.width, self.height = width, height
         self.field_of_view = math.radians(fov)

@@ -1,26 +1,28 @@
-"""The `importjax` command: sweep, reproduce, report, plot. It parses, prints and delegates."""
+"""The `importjax` command: sweep, reproduce, resume, report, plot. It parses, prints and delegates."""
 
 from __future__ import annotations
 
-import json
+import functools
+import io
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
 import tyro
 
-from envs_jax import FAMILIES, TaskOptionError
-from importjax.config import GRID_KEYS
+from envs_jax import FAMILIES
+from envs_jax.domains import DomainError, describe_all
+from importjax.config import GRID_DOMAINS
 from importjax.execution import configure_cpu_runtime
 from importjax.methods import METHODS
 from importjax.presets import PRESETS
 from importjax.report import (
     env_title,
     plot_curves,
-    read_curves,
     results_title,
     table_markdown,
     write_atomic,
@@ -32,12 +34,14 @@ from importjax.runs import (
     PARTIAL,
     prepare_directory,
     read_config,
+    read_curves_file,
     read_spec,
+    read_summary,
     restore_partial,
     run_sweep,
     sweep_config,
 )
-from importjax.spec import SweepError, SweepSpec, check_positive_int
+from importjax.spec import FIELD_DOMAINS, SweepError, SweepSpec, check_positive_int
 from importjax.sweep import Sweep
 
 USAGE_ERROR = 2
@@ -115,9 +119,11 @@ class TensorBoard:
             raise SweepError(
                 "--tensorboard: needs tensorboardX; allowed: pip install -e '.[tensorboard]'"
             ) from error
-        self.writer = SummaryWriter(str(directory))
+        self.directory, self.make_writer, self.writer = directory, SummaryWriter, None
 
     def __call__(self, sweep: Sweep, chunk: int, elapsed: float) -> None:
+        if self.writer is None:  # after the first chunk: the run directory exists and is ours
+            self.writer = self.make_writer(str(self.directory))
         reached = sweep.env_steps_reached()
         for name, (val, test) in scores_so_far(sweep).items():
             step = min(reached[name], sweep.total_env_steps)
@@ -127,13 +133,16 @@ class TensorBoard:
         self.writer.flush()
 
     def close(self) -> None:
-        self.writer.close()
+        if self.writer is not None:
+            self.writer.close()
 
 
 def _driver(checkpoint_every: int, quiet: bool, tensorboard: bool):
     """Runs one sweep in its directory with a progress bar and TensorBoard as asked."""
 
-    def run(sweep: Sweep, out: Path, config: dict, resume: bool, title: str) -> None:
+    def run(
+        sweep: Sweep, out: Path, config: dict, resume: bool, title: str, again: str | None = None
+    ) -> None:
         callbacks = ([] if quiet else [Progress(sweep.total_env_steps, title)]) + (
             [TensorBoard(out / "tensorboard")] if tensorboard else []
         )
@@ -143,7 +152,7 @@ def _driver(checkpoint_every: int, quiet: bool, tensorboard: bool):
                 callback(sweep, chunk, elapsed)
 
         try:
-            run_sweep(sweep, out, config, resume, checkpoint_every, progress, title)
+            run_sweep(sweep, out, config, resume, checkpoint_every, progress, title, resume_command=again)
         finally:
             for callback in callbacks:
                 callback.close()
@@ -151,21 +160,39 @@ def _driver(checkpoint_every: int, quiet: bool, tensorboard: bool):
     return run
 
 
+def _field_help(field: str, text: str):
+    return tyro.conf.arg(help=f"{text}; {FIELD_DOMAINS[field].describe()}.")
+
+
 METHOD_HELP = f"any of {' '.join(METHODS)}."
 ENV_HELP = f"{', '.join(FAMILIES)}."
-GRID_HELP = f"hyperparameter values as KEY=V1,V2 with KEY among {' '.join(GRID_KEYS)}."
+GRID_HELP = f"hyperparameter values as KEY=V1,V2 with KEY among: {describe_all(GRID_DOMAINS)}."
+ENV_OPTION_HELP = "environment options as KEY=VALUE, by family: " + " | ".join(
+    f"{name}: {describe_all(family.option_domains)}" for name, family in FAMILIES.items()
+)
 
 
 def sweep(
     env: Annotated[str, tyro.conf.arg(help=ENV_HELP)] = "bandit",
-    env_option: tuple[str, ...] = (),
+    env_option: Annotated[tuple[str, ...], tyro.conf.arg(help=ENV_OPTION_HELP)] = (),
     methods: Annotated[tuple[str, ...], tyro.conf.arg(help=METHOD_HELP)] = ("import", "rnn", "ucb"),
-    seeds: int = 3,
-    total_env_steps: int = 300_000,
+    seeds: Annotated[int, _field_help("seeds", "independent seeds per configuration")] = 3,
+    total_env_steps: Annotated[
+        int, _field_help("total_env_steps", "budget of every run (π_μ's steps too)")
+    ] = 300_000,
     grid: Annotated[tuple[str, ...], tyro.conf.arg(help=GRID_HELP)] = (),
-    eval_every: int | None = None,
-    eval_episodes: int = 100,
-    evals_per_chunk: int = 5,
+    eval_every: Annotated[
+        int | None, _field_help("eval_every", "updates between evaluations (default: about 40 per run)")
+    ] = None,
+    eval_episodes: Annotated[
+        int, _field_help("eval_episodes", "validation and test episodes per evaluation")
+    ] = 100,
+    evals_per_chunk: Annotated[
+        int,
+        _field_help(
+            "evals_per_chunk", "evaluation periods per compiled chunk (progress, checkpoints between)"
+        ),
+    ] = 5,
     algorithm: str | None = None,
     out: Path | None = None,
     resume: bool = False,
@@ -179,12 +206,7 @@ def sweep(
         env: the environment family.
         env_option: environment options as KEY=VALUE (e.g. num_arms=10 rho=0.05 scenario=B).
         methods: the methods to train.
-        seeds: independent seeds per configuration.
-        total_env_steps: budget of every run (π_μ's steps count too).
         grid: hyperparameter values.
-        eval_every: updates between evaluations (default: about 40 evaluations per run).
-        eval_episodes: validation and test episodes per evaluation.
-        evals_per_chunk: evaluation periods per compiled chunk (progress and checkpoints come between chunks).
         algorithm: a2c or reinforce (default: the family's, as in the paper: reinforce for the mazes).
         out: run directory (default runs/ENV-TIMESTAMP); must not exist unless --resume.
         resume: continue the run in --out from its latest checkpoint.
@@ -250,6 +272,41 @@ def reproduce(
     print(f"{preset} ({budget}) took {time.perf_counter() - started:.0f} s; results in {out}/")
 
 
+def resume(
+    directory: Annotated[Path, tyro.conf.Positional],
+    checkpoint_every: int = 1,
+    quiet: bool = False,
+    tensorboard: bool = False,
+) -> None:
+    """Continue an interrupted `sweep` or `reproduce` in DIRECTORY from its latest checkpoint, with the
+    settings in its config.json (the same as repeating the original command with --resume).
+
+    Args:
+        directory: the run (or reproduction) directory.
+        checkpoint_every: chunks between checkpoints.
+        quiet: no progress bar.
+        tensorboard: also log per-method scalars (needs the tensorboard extra).
+    """
+    config = read_config(directory)
+    if config.get("command") == "reproduce" and "setting" not in config:
+        reproduce(
+            config["preset"], config["budget"], config["seeds"], config["eval_episodes"],
+            config.get("eval_every", 10), directory, True, checkpoint_every, quiet, tensorboard,
+        )  # fmt: skip
+        return
+    if (directory / "summary.json").is_file():
+        raise SweepError(
+            f"directory: {str(directory)!r} has finished (summary.json); allowed: an unfinished run"
+        )
+    spec = read_spec(directory)
+    check_positive_int("--checkpoint-every", checkpoint_every)
+    prepare_directory(directory, config, resume=True)
+    title = config.get("setting") or env_title({"name": spec.env, **spec.env_options})
+    _driver(checkpoint_every, quiet, tensorboard)(Sweep.create(spec), directory, config, True, title)
+    print((directory / "table.md").read_text())
+    print(f"results in {directory}/")
+
+
 def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
     """Re-render table.md of a run (or reproduction) directory from its summary.json files, and print it.
 
@@ -268,8 +325,8 @@ def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
         print((directory / PARTIAL / "table.md").read_text())
         print(f"results so far in {directory / PARTIAL}/")
         return
-    summary = json.loads((directory / "summary.json").read_text())
-    title = results_title(summary, read_curves(directory / "curves.csv"), config.get("setting"))
+    summary = read_summary(directory / "summary.json")
+    title = results_title(summary, read_curves_file(directory / "curves.csv"), config.get("setting"))
     table = table_markdown({title: summary})
     write_atomic(directory / "table.md", table)
     print(table)
@@ -283,10 +340,15 @@ def plot(directory: Annotated[Path, tyro.conf.Positional]) -> None:
         if config.get("command") == "reproduce" and "setting" not in config
         else [directory]
     )
+    if not any((target / "summary.json").is_file() for target in targets):
+        raise SweepError(
+            f"directory: {str(directory)!r} has no results yet; allowed: a finished run "
+            "(`importjax report` writes an unfinished run's results so far)"
+        )
     for target in targets:
         if (target / "summary.json").is_file():
-            summary = json.loads((target / "summary.json").read_text())
-            rows = read_curves(target / "curves.csv")
+            summary = read_summary(target / "summary.json")
+            rows = read_curves_file(target / "curves.csv")
             setting = read_config(target).get("setting") if (target / "config.json").is_file() else None
             plot_curves(target / "curves.png", summary, rows, results_title(summary, rows, setting))
             print(f"wrote {target / 'curves.png'}")
@@ -301,15 +363,49 @@ def enable_compilation_cache() -> None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
+def one_line(usage_error: str) -> str:
+    """tyro's boxed usage error as one line: its message, without the box and the help text."""
+    lines = [line.strip(" │╭╮╰╯─") for line in usage_error.splitlines()]
+    lines = [line for line in lines if line]
+    message = next((line for line in lines[1:] if not line.startswith("For full helptext")), lines[0])
+    return f"importjax: error: {message} (see importjax --help)"
+
+
 def main(argv: list[str] | None = None) -> None:
     configure_cpu_runtime()
     enable_compilation_cache()
-    commands = {"sweep": sweep, "reproduce": reproduce, "report": report, "plot": plot}
+    stderr, parsing = sys.stderr, io.StringIO()
+
+    def after_parsing(command: Callable) -> Callable:
+        @functools.wraps(command)
+        def run(*args: Any, **kwargs: Any) -> None:
+            sys.stderr = stderr  # the arguments parsed: what follows writes to the real stderr
+            command(*args, **kwargs)
+
+        return run
+
+    commands = {"sweep": sweep, "reproduce": reproduce, "resume": resume, "report": report, "plot": plot}
     try:
-        tyro.extras.subcommand_cli_from_dict(commands, prog="importjax", args=argv)
-    except (SweepError, TaskOptionError) as error:
+        sys.stderr = parsing  # tyro's usage errors are boxed over many lines: keep them for one_line
+        try:
+            tyro.extras.subcommand_cli_from_dict(
+                {name: after_parsing(command) for name, command in commands.items()},
+                prog="importjax",
+                args=argv,
+            )
+        except SystemExit as exit_info:
+            if sys.stderr is parsing and exit_info.code not in (0, None) and parsing.getvalue().strip():
+                print(one_line(parsing.getvalue()), file=stderr)
+                raise SystemExit(USAGE_ERROR) from None
+            raise
+        finally:
+            sys.stderr = stderr
+    except DomainError as error:
         print(f"importjax: error: {error}", file=sys.stderr)
         raise SystemExit(USAGE_ERROR) from None
+    except KeyboardInterrupt:
+        print("importjax: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ from typing import Any
 import jax.numpy as jnp
 from flax import struct
 
+from envs_jax.domains import Domain, integer, real
+
 
 @struct.dataclass
 class HParams:
@@ -40,6 +42,22 @@ class Shape:
         informed = int(round(self.informed_fraction * self.episodes_per_update))
         return self.episodes_per_update - informed, informed
 
+
+# The allowed values of every grid key (the paper's Table 5 and appendix C use values inside them).
+GRID_DOMAINS: dict[str, Domain] = {
+    "lr": real(0.0, low_open=True),
+    "entropy_coef": real(0.0),
+    "critic_coef": real(0.0),
+    "beta": real(0.0),
+    "gamma": real(0.0, 1.0, low_open=True),
+    "ucb_c": real(0.0),
+    "window": integer(1),  # steps
+    "hidden_size": integer(1, 4096),
+    "task_embedding_size": integer(1, 4096),
+    "episodes_per_update": integer(1, 65_536),
+    "informed_fraction": real(0.0, 1.0, low_open=True, high_open=True),
+    "return_steps": integer(0, 100_000),  # 0: Monte-Carlo
+}
 
 VALUE_KEYS = tuple(f.name for f in dataclasses.fields(HParams))
 SHAPE_KEYS = tuple(f.name for f in dataclasses.fields(Shape))

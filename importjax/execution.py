@@ -8,6 +8,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -57,6 +59,49 @@ def configure_cpu_runtime() -> None:
     cores: dispatch synchronously. The setting concerns the CPU client only.
     """
     jax.config.update("jax_cpu_enable_async_dispatch", False)
+
+
+STALLED_EXIT = 3  # the exit status of a process the watchdog stops
+
+
+class Watchdog:
+    """Stops a process whose computation has wedged (every thread parked, 0 % CPU, no progress).
+
+    XLA's CPU runtime occasionally parks every thread forever; no Python exception can reach a
+    wedged program, so after `stall_seconds` of (near) idle CPU the watchdog prints `message` and
+    ends the process with `STALLED_EXIT`. Time the process spends stopped (SIGSTOP, a suspended
+    machine) is not counted: such a gap shows as one long sampling interval and restarts the count.
+    """
+
+    def __init__(self, stall_seconds: float, message: Callable[[], str], interval: float = 1.0):
+        self.stall_seconds, self.message, self.interval = stall_seconds, message, interval
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._watch, name="importjax-watchdog", daemon=True)
+
+    def __enter__(self) -> Watchdog:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def _watch(self) -> None:
+        idle = 0.0
+        wall, cpu = time.monotonic(), time.process_time()
+        while not self._stop.wait(self.interval):
+            now_wall, now_cpu = time.monotonic(), time.process_time()
+            elapsed = now_wall - wall
+            if elapsed > 5 * self.interval + 1.0:  # the process was stopped, not wedged
+                idle = 0.0
+            elif now_cpu - cpu < 0.02 * elapsed:
+                idle += elapsed
+            else:
+                idle = 0.0
+            wall, cpu = now_wall, now_cpu
+            if idle >= self.stall_seconds:
+                print(self.message(), file=sys.stderr, flush=True)
+                os._exit(STALLED_EXIT)
 
 
 def padded_size(num_runs: int) -> int:

@@ -10,12 +10,12 @@ import jax
 
 from importjax.presets import PAPER_EVAL_EVERY, PRESETS, Preset
 from importjax.report import table_markdown, write_atomic
-from importjax.runs import prepare_directory, run_sweep, sweep_config
+from importjax.runs import new_directory, prepare_directory, read_summary, run_sweep, sweep_config
 from importjax.spec import SweepError
 from importjax.sweep import Sweep
 
-# Drives one setting's sweep: (sweep, directory, config, resume, title).
-RunSetting = Callable[[Sweep, Path, dict, bool, str], object]
+# Drives one setting's sweep: (sweep, directory, config, resume, title, resume command).
+RunSetting = Callable[[Sweep, Path, dict, bool, str, str], object]
 
 
 def slug(name: str) -> str:
@@ -52,26 +52,27 @@ def reproduce(
     config["eval_every"] = eval_every
     specs = {s.name: spec.spec(s, budget, seeds, eval_episodes, eval_every) for s in spec.settings}
     out = prepare_directory(out, config, resume)
-    out.mkdir(parents=True, exist_ok=True)
-    if not resume:
-        write_atomic(out / "config.json", json.dumps(config, indent=2) + "\n")
-    run_setting = run_setting or _run_setting
-    for setting in spec.settings:
-        directory = out / slug(setting.name)
-        if (directory / "summary.json").is_file():
-            continue  # finished before an interruption
-        setting_config = sweep_config(specs[setting.name], **config, setting=setting.name)
-        again = resume and directory.exists()
-        prepare_directory(directory, setting_config, again)
-        run_setting(Sweep.create(specs[setting.name]), directory, setting_config, again, setting.name)
-        # Free this setting's compiled programs: XLA's CPU JIT keeps memory mappings per executable,
-        # and a whole table's worth of them exhausts the process's map count.
-        jax.clear_caches()
-    return render_reproduction(out, preset)
+    with new_directory(out, resume):
+        if not resume:
+            write_atomic(out / "config.json", json.dumps(config, indent=2) + "\n")
+        run_setting = run_setting or _run_setting
+        for setting in spec.settings:
+            directory = out / slug(setting.name)
+            if (directory / "summary.json").is_file():
+                continue  # finished before an interruption
+            setting_config = sweep_config(specs[setting.name], **config, setting=setting.name)
+            again = resume and directory.exists()
+            prepare_directory(directory, setting_config, again)
+            sweep = Sweep.create(specs[setting.name])
+            run_setting(sweep, directory, setting_config, again, setting.name, f"importjax resume {out}")
+            # Free this setting's compiled programs: XLA's CPU JIT keeps memory mappings per executable,
+            # and a whole table's worth of them exhausts the process's map count.
+            jax.clear_caches()
+        return render_reproduction(out, preset)
 
 
-def _run_setting(sweep: Sweep, directory: Path, config: dict, resume: bool, title: str) -> None:
-    run_sweep(sweep, directory, config, resume, title=title)
+def _run_setting(sweep: Sweep, directory: Path, config: dict, resume: bool, title: str, again: str) -> None:
+    run_sweep(sweep, directory, config, resume, title=title, resume_command=again)
 
 
 def render_reproduction(out: Path, preset: str) -> str:
@@ -81,7 +82,7 @@ def render_reproduction(out: Path, preset: str) -> str:
     for setting in spec.settings:
         path = Path(out) / slug(setting.name) / "summary.json"
         if path.is_file():
-            summaries[setting.name] = json.loads(path.read_text())
+            summaries[setting.name] = read_summary(path)
             paper[setting.name] = setting.paper
     table = table_markdown(summaries, paper if any(paper.values()) else None, spec.title)
     write_atomic(Path(out) / "table.md", table)

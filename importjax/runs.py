@@ -2,22 +2,72 @@
 
 from __future__ import annotations
 
+import contextlib
+import csv
+import fcntl
 import json
+import os
+import shutil
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import orbax.checkpoint as ocp
 
-from envs_jax import TaskOptionError
-from importjax.report import write_json, write_results
+from envs_jax.domains import DomainError
+from importjax.execution import Watchdog
+from importjax.report import read_curves, write_json, write_results
 from importjax.spec import SweepError, SweepSpec
 from importjax.sweep import Sweep, SweepResult
 
 CONFIG_FILE = "config.json"
 CHECKPOINTS = "checkpoints"
 PARTIAL = "partial"
+LOCK_FILE = ".lock"
+
+
+class RunDirectoryError(SweepError):
+    """A run directory is damaged, inconsistent with the sweep, or in use by another process."""
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    """A run file's JSON object, or one line naming the file."""
+    try:
+        document = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise RunDirectoryError(
+            f"{path}: unreadable ({_reason(error)}); allowed: a file importjax wrote"
+        ) from None
+    if not isinstance(document, dict):
+        raise RunDirectoryError(f"{path}: holds a {type(document).__name__}; allowed: a JSON object")
+    return document
+
+
+def read_summary(path: Path) -> dict[str, Any]:
+    """A summary.json, checked for the fields tables and plots read."""
+    summary = read_json(path)
+    methods = summary.get("methods")
+    if not isinstance(methods, dict) or not all(isinstance(m, dict) for m in methods.values()):
+        raise RunDirectoryError(f"{path}: no 'methods' table; allowed: a summary.json importjax wrote")
+    return summary
+
+
+def read_curves_file(path: Path) -> list[dict[str, Any]]:
+    """curves.csv's rows, or one line naming the file."""
+    try:
+        return read_curves(path)
+    except (OSError, UnicodeDecodeError, csv.Error, KeyError, ValueError, TypeError) as error:
+        raise RunDirectoryError(
+            f"{path}: unreadable ({_reason(error)}); allowed: a curves.csv importjax wrote"
+        ) from None
+
+
+def _reason(error: BaseException) -> str:
+    """The error's type and the first sentence of its message."""
+    text = str(error).splitlines()[0].split(". ")[0] if str(error) else ""
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
 
 
 def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
@@ -31,12 +81,13 @@ def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
         saved = out / CONFIG_FILE
         if not saved.is_file():
             raise SweepError(f"--resume: {str(out)!r} holds no {CONFIG_FILE}; allowed: a run directory")
-        previous = _normalised(json.loads(saved.read_text()))
+        previous = _normalised(read_json(saved))
         config = _normalised(config)
         if previous != config:
             changed = sorted(k for k in set(previous) | set(config) if previous.get(k) != config.get(k))
             raise SweepError(
-                f"--resume: {str(out)!r} was made with a different config (differs in: {', '.join(changed)})"
+                f"--resume: {saved} holds a different config (differs in: {', '.join(changed)}); "
+                "allowed: the options the run was made with"
             )
     elif out.exists():
         raise SweepError(f"--out: {str(out)!r} exists; allowed: a new directory, or add --resume")
@@ -49,7 +100,7 @@ def _normalised(config: dict[str, Any]) -> dict[str, Any]:
         return config
     try:
         return {**config, **SweepSpec.from_json(config).to_json()}
-    except (SweepError, TaskOptionError, TypeError):
+    except (DomainError, TypeError):
         return config
 
 
@@ -62,19 +113,80 @@ def read_config(directory: Path) -> dict[str, Any]:
     path = Path(directory) / CONFIG_FILE
     if not path.is_file():
         raise SweepError(f"directory: {str(directory)!r} holds no {CONFIG_FILE}; allowed: a run directory")
-    return json.loads(path.read_text())
+    return read_json(path)
 
 
 def read_spec(directory: Path) -> SweepSpec:
     """The sweep spec a run directory (a `sweep`, or one setting of a `reproduce`) was made with."""
     config = read_config(directory)
-    if "total_env_steps" not in config and "setting" in config:  # reproduce settings before SweepSpec
-        from importjax.presets import PRESETS
+    try:
+        if "total_env_steps" not in config and "setting" in config:  # reproduce settings before SweepSpec
+            from importjax.presets import PRESETS
 
-        preset = PRESETS[config["preset"]]
-        setting = next(s for s in preset.settings if s.name == config["setting"])
-        return preset.spec(setting, config["budget"], config["seeds"], config["eval_episodes"], None)
-    return SweepSpec.from_json(config)
+            preset = PRESETS[config["preset"]]
+            setting = next(s for s in preset.settings if s.name == config["setting"])
+            return preset.spec(setting, config["budget"], config["seeds"], config["eval_episodes"], None)
+        return SweepSpec.from_json(config)
+    except (DomainError, KeyError, StopIteration, TypeError) as error:
+        path = Path(directory) / CONFIG_FILE
+        raise RunDirectoryError(
+            f"{path}: inconsistent ({_reason(error)}); allowed: a config.json importjax wrote"
+        ) from None
+
+
+@contextlib.contextmanager
+def writer_lock(directory: Path) -> Iterator[None]:
+    """Hold the directory's single-writer lock for the block (an flock: the kernel releases it when the
+    process ends, however it ends, so a crashed writer leaves no stale lock)."""
+    path = Path(directory) / LOCK_FILE
+    handle = open(path, "a+")  # noqa: SIM115 - held open for the block: the lock lives as long as it
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.seek(0)
+        holder = handle.read().strip() or "another process"
+        handle.close()
+        raise RunDirectoryError(
+            f"--out: {str(directory)!r} is being written by {holder}; allowed: one writer per run directory"
+        ) from None
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f"process {os.getpid()}\n")
+    handle.flush()
+    try:
+        yield
+    finally:
+        handle.close()
+
+
+@contextlib.contextmanager
+def new_directory(out: Path, resume: bool) -> Iterator[Path]:
+    """Create `out` (unless resuming) and lock it for the block. If the block fails before anything
+    worth keeping was written (no checkpoint), what this call created is removed again."""
+    out = Path(out)
+    created = None
+    if not resume:
+        created = next((p for p in reversed([out, *out.parents]) if not p.exists()), None)
+        try:
+            out.mkdir(parents=True)
+        except FileExistsError:
+            raise SweepError(
+                f"--out: {str(out)!r} exists; allowed: a new directory, or add --resume"
+            ) from None
+    try:
+        with writer_lock(out):
+            yield out
+    except BaseException:
+        if created is not None and not _has_checkpoint(out):
+            shutil.rmtree(created, ignore_errors=True)
+        raise
+
+
+def _has_checkpoint(out: Path) -> bool:
+    """Whether `out` or a run directory inside it (a reproduction's setting) holds a checkpoint or results."""
+    return any(out.rglob("summary.json")) or any(
+        step.name.isdigit() for p in out.rglob(CHECKPOINTS) if p.is_dir() for step in p.iterdir()
+    )
 
 
 def checkpoint_manager(out: Path, max_to_keep: int = 2, read_only: bool = False) -> ocp.CheckpointManager:
@@ -102,11 +214,15 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep) -> int:
     """Load the newest readable checkpoint into `sweep`; returns its chunk count (0 if none).
 
     Orbax commits a checkpoint atomically, so a half-written one is never listed; one that fails to
-    read falls back to the one before it.
+    read falls back to the one before it. If none matches the sweep's state (another sweep's
+    checkpoints, damaged files), `RunDirectoryError` names the directory and nothing is changed.
     """
     states, _ = sweep.state_tree()  # the live (freshly initialised) states give the structure
-    for step in sorted(manager.all_steps(), reverse=True):
+    steps = sorted(manager.all_steps(), reverse=True)
+    reason = ""
+    for step in steps:
         try:
+            _check_like(_states_metadata(Path(manager.directory) / str(step)), states)
             restored = manager.restore(
                 step,
                 args=ocp.args.Composite(
@@ -116,11 +232,54 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep) -> int:
                 ),
             )
         except Exception as error:  # noqa: BLE001 - any unreadable checkpoint falls back to an older one
-            print(f"checkpoint {step} unreadable ({type(error).__name__}); falling back to an older one")
+            reason = _reason(error)
+            if step != steps[-1]:
+                print(
+                    f"checkpoint {step} unreadable ({reason}); falling back to an older one", file=sys.stderr
+                )
             continue
         sweep.load_state_tree(restored["states"], restored["records"])
         return int(restored["progress"]["chunk"])
+    if steps:
+        raise RunDirectoryError(
+            f"{manager.directory}: no checkpoint matches this sweep ({reason}); allowed: checkpoints of the "
+            f"sweep in {CONFIG_FILE}"
+        )
     return 0
+
+
+def _states_metadata(step_directory: Path) -> Any:
+    """The array metadata of a checkpoint's states, read quietly (Orbax warns that the item directory
+    lacks the step's metadata file, which lives one level up)."""
+    from absl import logging
+
+    verbosity = logging.get_verbosity()
+    logging.set_verbosity(logging.ERROR)
+    try:
+        return ocp.StandardCheckpointer().metadata(step_directory / "states")
+    finally:
+        logging.set_verbosity(verbosity)
+
+
+def _check_like(metadata: Any, live: Any) -> None:
+    """Raise ValueError unless a checkpoint's array metadata has `live`'s arrays (shapes and dtypes): read
+    before restoring, as Orbax's own mismatch errors leave unraisable exceptions behind."""
+    import jax
+
+    tree = getattr(getattr(metadata, "item_metadata", metadata), "tree", metadata)
+
+    def signature(leaves):
+        return sorted((tuple(leaf.shape), str(leaf.dtype)) for leaf in leaves)
+
+    stored, wanted = signature(jax.tree.leaves(tree)), signature(jax.tree.leaves(live))
+    if stored != wanted:
+        mismatch = next(((a, b) for a, b in zip(stored, wanted, strict=False) if a != b), None)
+        detail = (
+            f"an array {mismatch[0]} where {mismatch[1]}"
+            if mismatch
+            else f"{len(stored)} arrays, not {len(wanted)}"
+        )
+        raise ValueError(f"its states hold {detail}")
 
 
 def restore_partial(out: Path, sweep: Sweep) -> int:
@@ -135,6 +294,10 @@ def restore_partial(out: Path, sweep: Sweep) -> int:
         manager.close()
 
 
+# Seconds of idle CPU after which a run counts as wedged (see `Watchdog`).
+STALL_SECONDS = float(os.environ.get("IMPORTJAX_STALL_SECONDS", 300))
+
+
 def run_sweep(
     sweep: Sweep,
     out: Path,
@@ -144,31 +307,53 @@ def run_sweep(
     progress: Callable[[Sweep, int, float], None] | None = None,
     title: str = "",
     stop_after: int | None = None,
+    resume_command: str | None = None,
 ) -> SweepResult | None:
     """Run (or resume) `sweep` in `out`, checkpointing every `checkpoint_every` chunks.
 
-    `stop_after` ends the process's work after that many chunks (for tests of resume).
+    `out` is created (it must not exist) unless resuming, and locked for one writer. A run that fails
+    before its first checkpoint leaves nothing behind; one that fails later says how to continue
+    (`resume_command`, default `importjax resume OUT`). `stop_after` ends the process's work after
+    that many chunks (for tests of resume).
     """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    if not resume:
-        write_json(out / CONFIG_FILE, config)
-    manager = checkpoint_manager(out)
-    sweep.start()
-    chunk = restore_latest(manager, sweep) if resume else 0
-    started = time.perf_counter()
-    while not sweep.done:
-        sweep.step()
-        chunk += 1
-        if chunk % checkpoint_every == 0 or sweep.done:
-            save_checkpoint(manager, chunk, sweep)
-        if progress is not None:
-            progress(sweep, chunk, time.perf_counter() - started)
-        if stop_after is not None and chunk >= stop_after and not sweep.done:
-            manager.wait_until_finished()
-            return None
-    manager.wait_until_finished()
-    manager.close()
-    result = sweep.result()
-    write_results(out, result, title)
-    return result
+    resume_command = resume_command or f"importjax resume {out}"
+    with new_directory(out, resume):
+        if not resume:
+            write_json(out / CONFIG_FILE, config)
+        manager = checkpoint_manager(out)
+        sweep.start()
+        chunk = restore_latest(manager, sweep) if resume else 0
+        saved = chunk
+
+        def stalled() -> str:
+            return (
+                f"importjax: error: no progress for {STALL_SECONDS:.0f} s at 0 % CPU (XLA's CPU runtime "
+                f"wedged); the last checkpoint is chunk {saved}; continue with: {resume_command}"
+            )
+
+        started = time.perf_counter()
+        try:
+            with Watchdog(STALL_SECONDS, stalled):
+                while not sweep.done:
+                    sweep.step()
+                    chunk += 1
+                    if chunk % checkpoint_every == 0 or sweep.done:
+                        save_checkpoint(manager, chunk, sweep)  # asynchronous: it overlaps the next chunk
+                        saved = chunk
+                    if progress is not None:
+                        progress(sweep, chunk, time.perf_counter() - started)
+                    if stop_after is not None and chunk >= stop_after and not sweep.done:
+                        manager.close()
+                        return None
+        except BaseException:
+            if _has_checkpoint(out):
+                print(
+                    f"importjax: stopped; its checkpoints are kept; continue with: {resume_command}",
+                    file=sys.stderr,
+                )
+            raise
+        manager.close()
+        result = sweep.result()
+        write_results(out, result, title)
+        return result

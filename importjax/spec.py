@@ -3,17 +3,28 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from importjax.config import GRID_KEYS
+from envs_jax.domains import DomainError, integer
+from importjax.config import GRID_DOMAINS, Shape
 from importjax.methods import METHODS
+from importjax.plan import method_configs
 from importjax.problems import ALGORITHMS, Problem, make_problem
 
 
-class SweepError(ValueError):
+class SweepError(DomainError):
     """A sweep argument is invalid (raised before anything compiles)."""
+
+
+# The allowed values of the spec's integer fields (bounds that keep one plan on one machine's scale).
+FIELD_DOMAINS = {
+    "seeds": integer(1, 10_000),
+    "total_env_steps": integer(1, 2_000_000_000),  # the train state counts env steps in int32
+    "eval_every": integer(1, 10**7),
+    "eval_episodes": integer(1, 100_000),
+    "evals_per_chunk": integer(1, 10_000),
+}
 
 
 def check_positive_int(field: str, value: Any) -> int:
@@ -24,18 +35,27 @@ def check_positive_int(field: str, value: Any) -> int:
 
 
 def check_grid(grid: Mapping[str, Sequence[float]] | None) -> dict[str, tuple[float, ...]]:
-    """A grid of known keys, each a non-empty list of finite numbers."""
+    """A grid of known keys, each a non-empty list of values inside the key's domain."""
     checked = {}
     for key, values in dict(grid or {}).items():
-        if key not in GRID_KEYS:
-            raise SweepError(f"grid: unknown key {key!r}; allowed: {', '.join(GRID_KEYS)}")
+        if key not in GRID_DOMAINS:
+            raise SweepError(f"grid: unknown key {key!r}; allowed: {', '.join(GRID_DOMAINS)}")
         if not isinstance(values, list | tuple) or not values:
             raise SweepError(f"grid.{key}: got {values!r}, allowed: a non-empty list of numbers")
-        for v in values:
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise SweepError(f"grid.{key}: got {v!r}, allowed: finite numbers")
-        checked[key] = tuple(values)
+        checked[key] = tuple(GRID_DOMAINS[key].check(f"grid.{key}", v, SweepError) for v in values)
     return checked
+
+
+def check_buffers(name: str, shape: Shape) -> None:
+    """A method with an informed buffer needs at least one episode in each of its two buffers."""
+    history, informed = shape.split_episodes()
+    if min(history, informed) < 1:
+        raise SweepError(
+            f"grid.informed_fraction: {shape.informed_fraction} of episodes_per_update "
+            f"{shape.episodes_per_update} leaves {name}'s {'informed' if informed < 1 else 'history'} buffer "
+            "empty; allowed: values with round(informed_fraction * episodes_per_update) in [1, "
+            "episodes_per_update - 1]"
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,17 +83,21 @@ class SweepSpec:
         for name in self.methods:
             if name not in METHODS:
                 raise SweepError(f"methods: unknown {name!r}; allowed: {', '.join(METHODS)}")
-        for field in ("seeds", "total_env_steps", "eval_episodes", "evals_per_chunk"):
-            check_positive_int(field, getattr(self, field))
-        if self.eval_every is not None:
-            check_positive_int("eval_every", self.eval_every)
+        for field, domain in FIELD_DOMAINS.items():
+            if field != "eval_every" or self.eval_every is not None:
+                set_field(self, field, domain.check(field, getattr(self, field), SweepError))
         if self.algorithm is not None and self.algorithm not in ALGORITHMS:
             raise SweepError(f"algorithm: got {self.algorithm!r}, allowed: {', '.join(ALGORITHMS)}")
-        self.problem()  # the env and its options
+        problem = self.problem()  # the env and its options
         for name in self.methods:
             families = METHODS[name].families
             if families is not None and self.env not in families:
                 raise SweepError(f"methods: {name!r} runs on {', '.join(families)} only, not {self.env!r}")
+        set_field(self, "env_options", type(problem.env).check_options(self.env_options))
+        for name in self.methods:
+            if "informed_fraction" in METHODS[name].shape_keys:
+                for config in method_configs(METHODS[name], problem, self.grid):
+                    check_buffers(name, config.shape)
 
     def problem(self) -> Problem:
         """The train-split problem (raises `TaskOptionError` for a bad env or option)."""

@@ -16,6 +16,7 @@ import numpy as np
 from importjax.execution import ExecutionPolicy, GroupRun, build_group_runs
 from importjax.plan import MethodPlan, plan
 from importjax.problems import Problem
+from importjax.resources import check_memory
 from importjax.results import SweepResult, method_result
 from importjax.spec import SweepError, SweepSpec
 from importjax.train import EvalRecord, RunState
@@ -38,11 +39,14 @@ class Sweep:
 
     @classmethod
     def create(cls, spec: SweepSpec, policy: ExecutionPolicy | None = None) -> Sweep:
-        """Plan the groups of a (validated) spec; nothing compiles yet."""
+        """Plan the groups of a (validated) spec, refusing plans beyond the memory available (`SweepError`);
+        nothing compiles yet."""
         problem = spec.problem()
         plans = plan(problem, spec.methods, spec.grid)
         policy = policy or ExecutionPolicy.for_backend()
-        return cls(spec, problem, plans, build_group_runs(spec, problem, plans, policy), policy)
+        runs = build_group_runs(spec, problem, plans, policy)
+        check_memory([run for group_runs in runs.values() for run in group_runs], policy.concurrent_groups)
+        return cls(spec, problem, plans, runs, policy)
 
     @property
     def total_env_steps(self) -> int:

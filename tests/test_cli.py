@@ -138,7 +138,7 @@ def test_resume_with_a_different_config_is_refused(tmp_path, capsys):
     (out / "config.json").write_text(json.dumps({"command": "sweep", "seeds": 5}))
     with pytest.raises(SystemExit) as exit_info:
         main(["sweep", "--quiet", "--out", str(out), "--resume"])
-    assert exit_info.value.code == 2 and "different config" in capsys.readouterr().err
+    assert exit_info.value.code == 2 and "holds a different config" in capsys.readouterr().err
     assert json.loads((out / "config.json").read_text()) == {"command": "sweep", "seeds": 5}
 
 

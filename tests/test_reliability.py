@@ -60,7 +60,7 @@ def test_corrupted_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, ca
             path.write_bytes(b"\0garbage" * 8)
     (out / "summary.json").unlink()
     main([*SWEEP, *budget, "--out", str(out), "--resume"])
-    assert "unreadable" in capsys.readouterr().out
+    assert "unreadable" in capsys.readouterr().err
     assert {name: (out / name).read_text() for name in expected} == expected
 
 
