@@ -55,3 +55,16 @@ def test_every_committed_result_rerenders_byte_identically(tmp_path, capsys):
     for table in results.rglob("table.md"):
         committed = Path("experiments/results") / table.relative_to(results)
         assert table.read_bytes() == committed.read_bytes(), table
+
+
+def test_reproduction_md_is_read_from_the_committed_results(tmp_path):
+    check = runpy.run_path("experiments/check_reproduction.py")["check"]
+    problems, tables, numbers = check(Path("REPRODUCTION.md"))
+    assert problems == [] and tables >= 4 and numbers > 300
+    text = Path("REPRODUCTION.md").read_text()
+    doctored = tmp_path / "REPRODUCTION.md"
+    doctored.write_text(
+        text.replace("| 91.32(1.69) |", "| 91.33(1.69) |", 1).replace("IMPORT 0.61,", "IMPORT 0.613,")
+    )
+    problems, _, _ = check(doctored)
+    assert len(problems) == 3  # the changed row, its number, and the claim's number
