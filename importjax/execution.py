@@ -133,8 +133,13 @@ def init_runs(
     """`init` (jitted, one run) for each row of `keys` and `hparams`, stacked along a run axis."""
     if not one_at_a_time:
         return jax.vmap(init)(keys, hparams)
-    states = [init(keys[i], jax.tree.map(lambda x, i=i: x[i], hparams)) for i in range(len(keys))]
-    return jax.tree.map(lambda *leaves: jnp.stack(leaves), *states)
+    # Rows sliced and states stacked on the host: a device-side stack of N states compiles an N-operand
+    # concatenation per leaf, minutes for thousands of runs.
+    keys, hparams = np.asarray(keys), jax.tree.map(np.asarray, hparams)
+    states = [
+        jax.device_get(init(keys[i], jax.tree.map(lambda x, i=i: x[i], hparams))) for i in range(len(keys))
+    ]
+    return jax.tree.map(lambda *leaves: jnp.asarray(np.stack(leaves)), *states)
 
 
 @dataclasses.dataclass(eq=False)

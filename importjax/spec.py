@@ -19,7 +19,7 @@ class SweepError(DomainError):
 
 # The allowed values of the spec's integer fields (bounds that keep one plan on one machine's scale).
 FIELD_DOMAINS = {
-    "seeds": integer(1, 10_000),
+    "seeds": integer(1, 1000),
     "total_env_steps": integer(1, 2_000_000_000),  # the train state counts env steps in int32
     "eval_every": integer(1, 10**7),
     "eval_episodes": integer(1, 100_000),

@@ -86,7 +86,7 @@ REFUSED = [
     ({"env": "maze3d", "env_options": {"width": 10**5}}, "width"),
     ({"env": "maze3d", "env_options": {"field_of_view_degrees": 180}}, "field_of_view_degrees"),
     ({"env": "acrobot", "env_options": {"torque_noise_max": -1.0}}, "torque_noise_max"),
-    ({"seeds": 10**6}, "seeds"),
+    ({"seeds": 1001}, "seeds"),
     ({"total_env_steps": 10**12}, "total_env_steps"),
     ({"eval_episodes": 0}, "eval_episodes"),
     ({"grid": {"hidden_size": [4096]}, "seeds": 40}, "memory"),  # 40 GRUs of 4096 units: ~30 GiB of states
