@@ -283,3 +283,12 @@ def test_the_watchdog_ends_an_idle_process_and_spares_a_busy_one():
     assert idle.returncode == 3 and idle.stderr.strip() == "stalled" and "finished" not in idle.stdout
     busy = subprocess.run([sys.executable, "-c", WATCHED, "busy"], capture_output=True, text=True, timeout=60)
     assert busy.returncode == 0 and busy.stdout.strip() == "finished"
+
+
+def test_a_reproduction_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path, monkeypatch):
+    monkeypatch.setattr(GroupRun, "step", failing_step(1))
+    out = tmp_path / "maze"
+    argv = ["reproduce", "maze2d-a", "--budget", "3200", "--seeds", "1", "--eval-episodes", "10"]
+    with pytest.raises(RuntimeError, match="injected"):
+        main([*argv, "--out", str(out), "--quiet"])
+    assert not out.exists()
