@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import io
 import math
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -35,6 +36,7 @@ from importjax.runs import (
     prepare_directory,
     read_config,
     read_curves_file,
+    read_reproduction,
     read_spec,
     read_summary,
     restore_partial,
@@ -140,9 +142,7 @@ class TensorBoard:
 def _driver(checkpoint_every: int, quiet: bool, tensorboard: bool):
     """Runs one sweep in its directory with a progress bar and TensorBoard as asked."""
 
-    def run(
-        sweep: Sweep, out: Path, config: dict, resume: bool, title: str, again: str | None = None
-    ) -> None:
+    def run(sweep: Sweep, out: Path, config: dict, resume: bool, title: str, hint: str | None = "") -> None:
         callbacks = ([] if quiet else [Progress(sweep.total_env_steps, title)]) + (
             [TensorBoard(out / "tensorboard")] if tensorboard else []
         )
@@ -152,7 +152,7 @@ def _driver(checkpoint_every: int, quiet: bool, tensorboard: bool):
                 callback(sweep, chunk, elapsed)
 
         try:
-            run_sweep(sweep, out, config, resume, checkpoint_every, progress, title, resume_command=again)
+            run_sweep(sweep, out, config, resume, checkpoint_every, progress, title, resume_hint=hint)
         finally:
             for callback in callbacks:
                 callback.close()
@@ -288,7 +288,7 @@ def resume(
         tensorboard: also log per-method scalars (needs the tensorboard extra).
     """
     config = read_config(directory)
-    if config.get("command") == "reproduce" and "setting" not in config:
+    if read_reproduction(directory) is not None:
         reproduce(
             config["preset"], config["budget"], config["seeds"], config["eval_episodes"],
             config.get("eval_every", 10), directory, True, checkpoint_every, quiet, tensorboard,
@@ -314,11 +314,11 @@ def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
     checkpoint, written to DIRECTORY/partial/; the run itself is left as it is and can be resumed.
     """
     config = read_config(directory)
-    if config.get("command") == "reproduce" and "setting" not in config:
+    if read_reproduction(directory) is not None:
         print(render_reproduction(directory, config["preset"]))
         return
     if not (directory / "summary.json").is_file():
-        sweep = Sweep.create(read_spec(directory))
+        sweep = Sweep.create(read_spec(directory), check_memory=False)  # nothing but states is allocated
         if restore_partial(directory, sweep) == 0:
             raise SweepError(f"directory: {str(directory)!r} has no checkpoint yet; allowed: a run with one")
         write_results(directory / PARTIAL, sweep.result(), config.get("setting"))
@@ -337,7 +337,7 @@ def plot(directory: Annotated[Path, tyro.conf.Positional]) -> None:
     config = read_config(directory)
     targets = (
         [directory / slug(s.name) for s in PRESETS[config["preset"]].settings]
-        if config.get("command") == "reproduce" and "setting" not in config
+        if read_reproduction(directory) is not None
         else [directory]
     )
     if not any((target / "summary.json").is_file() for target in targets):
@@ -374,6 +374,9 @@ def one_line(usage_error: str) -> str:
 def main(argv: list[str] | None = None) -> None:
     configure_cpu_runtime()
     enable_compilation_cache()
+    # A scheduler's SIGTERM unwinds like an exception, so a run stopped before its first checkpoint is
+    # removed and a later one says how to resume.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     stderr, parsing = sys.stderr, io.StringIO()
 
     def after_parsing(command: Callable) -> Callable:

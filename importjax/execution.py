@@ -41,13 +41,21 @@ class ExecutionPolicy:
     # Groups whose chunks run at the same time, one thread each: at the paper's 4 episodes per update
     # one group's program keeps about one CPU core busy.
     concurrent_groups: int = 1
+    # End a process whose programs stop making progress (every thread parked, 0 % CPU): XLA's CPU
+    # runtime has been seen to wedge so (see `Watchdog`).
+    watch_for_stalls: bool = False
 
     @classmethod
     def for_backend(cls, backend: str | None = None) -> ExecutionPolicy:
         """The CPU workarounds and one group per core on the CPU backend, none elsewhere."""
         if (backend or jax.default_backend()) == "cpu":
             cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-            return cls(stepwise_image_updates=True, init_one_at_a_time=True, concurrent_groups=cores or 1)
+            return cls(
+                stepwise_image_updates=True,
+                init_one_at_a_time=True,
+                concurrent_groups=cores or 1,
+                watch_for_stalls=True,
+            )
         return cls()
 
 

@@ -14,8 +14,9 @@ from importjax.runs import new_directory, prepare_directory, read_summary, run_s
 from importjax.spec import SweepError
 from importjax.sweep import Sweep
 
-# Drives one setting's sweep: (sweep, directory, config, resume, title, resume command).
-RunSetting = Callable[[Sweep, Path, dict, bool, str, str], object]
+# Drives one setting's sweep: (sweep, directory, config, resume, title, resume hint: None, the
+# reproduction gives it).
+RunSetting = Callable[[Sweep, Path, dict, bool, str, str | None], object]
 
 
 def slug(name: str) -> str:
@@ -52,27 +53,34 @@ def reproduce(
     config["eval_every"] = eval_every
     specs = {s.name: spec.spec(s, budget, seeds, eval_episodes, eval_every) for s in spec.settings}
     out = prepare_directory(out, config, resume)
-    with new_directory(out, resume):
+    # Every setting planned (and its memory checked) before anything runs.
+    sweeps = {s.name: Sweep.create(specs[s.name]) for s in spec.settings if not _finished(out, s.name)}
+    with new_directory(out, resume, f"importjax resume {out}"):
         if not resume:
             write_atomic(out / "config.json", json.dumps(config, indent=2) + "\n")
         run_setting = run_setting or _run_setting
         for setting in spec.settings:
             directory = out / slug(setting.name)
-            if (directory / "summary.json").is_file():
+            if setting.name not in sweeps:
                 continue  # finished before an interruption
             setting_config = sweep_config(specs[setting.name], **config, setting=setting.name)
             again = resume and directory.exists()
             prepare_directory(directory, setting_config, again)
-            sweep = Sweep.create(specs[setting.name])
-            run_setting(sweep, directory, setting_config, again, setting.name, f"importjax resume {out}")
+            run_setting(sweeps[setting.name], directory, setting_config, again, setting.name, None)
             # Free this setting's compiled programs: XLA's CPU JIT keeps memory mappings per executable,
             # and a whole table's worth of them exhausts the process's map count.
             jax.clear_caches()
         return render_reproduction(out, preset)
 
 
-def _run_setting(sweep: Sweep, directory: Path, config: dict, resume: bool, title: str, again: str) -> None:
-    run_sweep(sweep, directory, config, resume, title=title, resume_command=again)
+def _finished(out: Path, setting: str) -> bool:
+    return (Path(out) / slug(setting) / "summary.json").is_file()
+
+
+def _run_setting(
+    sweep: Sweep, directory: Path, config: dict, resume: bool, title: str, hint: str | None
+) -> None:
+    run_sweep(sweep, directory, config, resume, title=title, resume_hint=hint)
 
 
 def render_reproduction(out: Path, preset: str) -> str:

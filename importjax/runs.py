@@ -100,7 +100,7 @@ def _normalised(config: dict[str, Any]) -> dict[str, Any]:
         return config
     try:
         return {**config, **SweepSpec.from_json(config).to_json()}
-    except (DomainError, TypeError):
+    except (DomainError, TypeError, ValueError, AttributeError):
         return config
 
 
@@ -127,11 +127,33 @@ def read_spec(directory: Path) -> SweepSpec:
             setting = next(s for s in preset.settings if s.name == config["setting"])
             return preset.spec(setting, config["budget"], config["seeds"], config["eval_episodes"], None)
         return SweepSpec.from_json(config)
-    except (DomainError, KeyError, StopIteration, TypeError) as error:
+    except (DomainError, KeyError, StopIteration, TypeError, ValueError, AttributeError) as error:
         path = Path(directory) / CONFIG_FILE
         raise RunDirectoryError(
             f"{path}: inconsistent ({_reason(error)}); allowed: a config.json importjax wrote"
         ) from None
+
+
+def read_reproduction(directory: Path) -> dict[str, Any] | None:
+    """A reproduction directory's config.json (checked), or None for any other run directory."""
+    config = read_config(directory)
+    if config.get("command") != "reproduce" or "setting" in config:
+        return None
+    from importjax.presets import PRESETS
+
+    path = Path(directory) / CONFIG_FILE
+    checks = {
+        "preset": lambda v: v in PRESETS,
+        "budget": lambda v: isinstance(v, str) and (v in ("quick", "paper") or v.isdigit()),
+        "seeds": lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
+        "eval_episodes": lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
+    }
+    for key, ok in checks.items():
+        if key not in config or not ok(config[key]):
+            raise RunDirectoryError(
+                f"{path}: inconsistent ({key}: {config.get(key)!r}); allowed: a config.json importjax wrote"
+            )
+    return config
 
 
 @contextlib.contextmanager
@@ -139,7 +161,12 @@ def writer_lock(directory: Path) -> Iterator[None]:
     """Hold the directory's single-writer lock for the block (an flock: the kernel releases it when the
     process ends, however it ends, so a crashed writer leaves no stale lock)."""
     path = Path(directory) / LOCK_FILE
-    handle = open(path, "a+")  # noqa: SIM115 - held open for the block: the lock lives as long as it
+    try:
+        handle = open(path, "a+")  # noqa: SIM115 - held open for the block: the lock lives as long as it
+    except OSError as error:
+        raise RunDirectoryError(
+            f"--out: {str(path)!r}: {error.strerror}; allowed: a writable run directory"
+        ) from None
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -160,25 +187,38 @@ def writer_lock(directory: Path) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def new_directory(out: Path, resume: bool) -> Iterator[Path]:
+def new_directory(out: Path, resume: bool, resume_hint: str | None = None) -> Iterator[Path]:
     """Create `out` (unless resuming) and lock it for the block. If the block fails before anything
-    worth keeping was written (no checkpoint), what this call created is removed again."""
+    worth keeping was written (no checkpoint), `out` is removed again, with the parent directories
+    this call created while they are empty; otherwise `resume_hint` (if any) is printed."""
     out = Path(out)
-    created = None
+    created = []  # directories this call made, deepest first
     if not resume:
-        created = next((p for p in reversed([out, *out.parents]) if not p.exists()), None)
+        created = [p for p in [out, *out.parents] if not p.exists()]
         try:
             out.mkdir(parents=True)
         except FileExistsError:
             raise SweepError(
                 f"--out: {str(out)!r} exists; allowed: a new directory, or add --resume"
             ) from None
+        except OSError as error:
+            raise SweepError(
+                f"--out: {str(out)!r}: {error.strerror}; allowed: a directory that can be made"
+            ) from None
     try:
         with writer_lock(out):
             yield out
-    except BaseException:
-        if created is not None and not _has_checkpoint(out):
-            shutil.rmtree(created, ignore_errors=True)
+    except BaseException as error:
+        if not _has_checkpoint(out):
+            if created:
+                shutil.rmtree(out, ignore_errors=True)
+                for parent in created[1:]:
+                    with contextlib.suppress(OSError):
+                        parent.rmdir()  # only while empty: another run may have started inside it
+        elif resume_hint and not isinstance(error, DomainError):  # a refusal changed nothing
+            print(
+                f"importjax: stopped; the checkpoints are kept; continue with: {resume_hint}", file=sys.stderr
+            )
         raise
 
 
@@ -294,8 +334,17 @@ def restore_partial(out: Path, sweep: Sweep) -> int:
         manager.close()
 
 
-# Seconds of idle CPU after which a run counts as wedged (see `Watchdog`).
-STALL_SECONDS = float(os.environ.get("IMPORTJAX_STALL_SECONDS", 300))
+def stall_seconds() -> float | None:
+    """Seconds of idle CPU after which a run counts as wedged (see `Watchdog`): IMPORTJAX_STALL_SECONDS,
+    default 300; 0 turns the watchdog off."""
+    text = os.environ.get("IMPORTJAX_STALL_SECONDS", "300")
+    try:
+        seconds = float(text)
+    except ValueError:
+        seconds = -1.0
+    if not seconds >= 0 or seconds == float("inf"):
+        raise SweepError(f"IMPORTJAX_STALL_SECONDS: got {text!r}, allowed: a number of seconds >= 0 (0: off)")
+    return seconds or None
 
 
 def run_sweep(
@@ -307,53 +356,49 @@ def run_sweep(
     progress: Callable[[Sweep, int, float], None] | None = None,
     title: str = "",
     stop_after: int | None = None,
-    resume_command: str | None = None,
+    resume_hint: str | None = "",
 ) -> SweepResult | None:
     """Run (or resume) `sweep` in `out`, checkpointing every `checkpoint_every` chunks.
 
     `out` is created (it must not exist) unless resuming, and locked for one writer. A run that fails
-    before its first checkpoint leaves nothing behind; one that fails later says how to continue
-    (`resume_command`, default `importjax resume OUT`). `stop_after` ends the process's work after
-    that many chunks (for tests of resume).
+    before its first checkpoint leaves nothing behind; one that fails later prints how to continue
+    (`resume_hint`: "" for `importjax resume OUT`, None for nothing, when a caller says it). On the CPU
+    backend a `Watchdog` ends a process that stops making progress. `stop_after` ends the process's
+    work after that many chunks (for tests of resume).
     """
     out = Path(out)
-    resume_command = resume_command or f"importjax resume {out}"
-    with new_directory(out, resume):
+    hint = f"importjax resume {out}" if resume_hint == "" else resume_hint
+    seconds = stall_seconds() if sweep.policy.watch_for_stalls else None
+    with new_directory(out, resume, hint):
         if not resume:
             write_json(out / CONFIG_FILE, config)
         manager = checkpoint_manager(out)
-        sweep.start()
-        chunk = restore_latest(manager, sweep) if resume else 0
-        saved = chunk
-
-        def stalled() -> str:
-            return (
-                f"importjax: error: no progress for {STALL_SECONDS:.0f} s at 0 % CPU (XLA's CPU runtime "
-                f"wedged); the last checkpoint is chunk {saved}; continue with: {resume_command}"
-            )
-
-        started = time.perf_counter()
         try:
-            with Watchdog(STALL_SECONDS, stalled):
+            sweep.start()
+            chunk = restore_latest(manager, sweep) if resume else 0
+
+            def stalled() -> str:
+                again = hint or f"importjax resume {out}"
+                return (
+                    f"importjax: error: no progress for {seconds:.0f} s at 0 % CPU (XLA's CPU runtime has "
+                    f"been seen to wedge); the checkpoints are kept; continue with: {again}"
+                )
+
+            started = time.perf_counter()
+            with Watchdog(seconds, stalled) if seconds else contextlib.nullcontext():
                 while not sweep.done:
                     sweep.step()
                     chunk += 1
                     if chunk % checkpoint_every == 0 or sweep.done:
                         save_checkpoint(manager, chunk, sweep)  # asynchronous: it overlaps the next chunk
-                        saved = chunk
                     if progress is not None:
                         progress(sweep, chunk, time.perf_counter() - started)
                     if stop_after is not None and chunk >= stop_after and not sweep.done:
-                        manager.close()
                         return None
-        except BaseException:
-            if _has_checkpoint(out):
-                print(
-                    f"importjax: stopped; its checkpoints are kept; continue with: {resume_command}",
-                    file=sys.stderr,
-                )
-            raise
-        manager.close()
+        finally:
+            with contextlib.suppress(Exception):  # a checkpoint still being written commits (or not) first
+                manager.wait_until_finished()
+            manager.close()
         result = sweep.result()
         write_results(out, result, title)
         return result

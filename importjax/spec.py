@@ -75,13 +75,23 @@ class SweepSpec:
 
     def __post_init__(self):
         set_field = object.__setattr__  # frozen: normalise once, here
+        if not isinstance(self.env, str):
+            raise SweepError(f"env: got {self.env!r}, allowed: a family name")
+        if not isinstance(self.env_options or {}, Mapping):
+            raise SweepError(
+                f"env_options: got {self.env_options!r}, allowed: a mapping of option names to values"
+            )
+        if not isinstance(self.grid or {}, Mapping):
+            raise SweepError(f"grid: got {self.grid!r}, allowed: a mapping of keys to lists of values")
+        if isinstance(self.methods, str) or not isinstance(self.methods, Sequence):
+            raise SweepError(f"methods: got {self.methods!r}, allowed: a list of {', '.join(METHODS)}")
         set_field(self, "env_options", dict(self.env_options or {}))
         set_field(self, "methods", tuple(self.methods))
         set_field(self, "grid", check_grid(self.grid))
         if not self.methods:
             raise SweepError("methods: empty; allowed: " + ", ".join(METHODS))
         for name in self.methods:
-            if name not in METHODS:
+            if not isinstance(name, str) or name not in METHODS:
                 raise SweepError(f"methods: unknown {name!r}; allowed: {', '.join(METHODS)}")
         for field, domain in FIELD_DOMAINS.items():
             if field != "eval_every" or self.eval_every is not None:

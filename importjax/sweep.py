@@ -16,7 +16,7 @@ import numpy as np
 from importjax.execution import ExecutionPolicy, GroupRun, build_group_runs
 from importjax.plan import MethodPlan, plan
 from importjax.problems import Problem
-from importjax.resources import check_memory
+from importjax.resources import check_memory as check_plan_memory
 from importjax.results import SweepResult, method_result
 from importjax.spec import SweepError, SweepSpec
 from importjax.train import EvalRecord, RunState
@@ -38,14 +38,19 @@ class Sweep:
     policy: ExecutionPolicy
 
     @classmethod
-    def create(cls, spec: SweepSpec, policy: ExecutionPolicy | None = None) -> Sweep:
-        """Plan the groups of a (validated) spec, refusing plans beyond the memory available (`SweepError`);
-        nothing compiles yet."""
+    def create(
+        cls, spec: SweepSpec, policy: ExecutionPolicy | None = None, check_memory: bool = True
+    ) -> Sweep:
+        """Plan the groups of a (validated) spec, refusing plans beyond the memory available (`SweepError`)
+        unless `check_memory` is off (to read a run's checkpoint); nothing compiles yet."""
         problem = spec.problem()
         plans = plan(problem, spec.methods, spec.grid)
         policy = policy or ExecutionPolicy.for_backend()
         runs = build_group_runs(spec, problem, plans, policy)
-        check_memory([run for group_runs in runs.values() for run in group_runs], policy.concurrent_groups)
+        if check_memory:
+            check_plan_memory(
+                [run for group_runs in runs.values() for run in group_runs], policy.concurrent_groups
+            )
         return cls(spec, problem, plans, runs, policy)
 
     @property

@@ -21,7 +21,7 @@ from importjax import resources
 from importjax.cli import main
 from importjax.config import GRID_DOMAINS, GRID_KEYS
 from importjax.execution import GroupRun
-from importjax.runs import run_sweep, writer_lock
+from importjax.runs import new_directory, run_sweep, writer_lock
 from importjax.spec import SweepSpec
 from importjax.sweep import Sweep
 
@@ -292,3 +292,26 @@ def test_a_reproduction_that_fails_before_its_first_checkpoint_leaves_nothing(tm
     with pytest.raises(RuntimeError, match="injected"):
         main([*argv, "--out", str(out), "--quiet"])
     assert not out.exists()
+
+
+def test_a_failed_new_run_removes_its_own_directory_only(tmp_path):
+    sibling = tmp_path / "new" / "b" / "checkpoints" / "1"
+    with pytest.raises(KeyboardInterrupt), new_directory(tmp_path / "new" / "a", resume=False):
+        sibling.mkdir(parents=True)  # another run, started meanwhile in the same new parent
+        raise KeyboardInterrupt
+    assert sibling.is_dir() and not (tmp_path / "new" / "a").exists()
+
+
+def test_an_interrupt_while_the_first_checkpoint_is_written_leaves_a_resumable_run(tmp_path, capsys):
+    spec = SweepSpec("bandit", TINY_ENV, ("import",), 2, 800, TINY_GRID, 5, 10, 1)
+    out = tmp_path / "run"
+
+    def interrupt(sweep, chunk, elapsed):
+        raise KeyboardInterrupt  # right after the first (asynchronous) save starts
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(Sweep.create(spec), out, {"command": "sweep", **spec.to_json()}, progress=interrupt)
+    assert f"continue with: importjax resume {out}" in capsys.readouterr().err
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["1"]
+    main(["resume", str(out), "--quiet"])
+    assert (out / "summary.json").is_file()
