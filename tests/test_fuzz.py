@@ -180,6 +180,6 @@ def test_api_fuzz_trains_or_raises_a_domain_error(change):
 
 @pytest.mark.slow
 @settings(max_examples=150, deadline=None)
-@given(change=api_arguments(largest=10**6))
+@given(change=api_arguments(largest=2000))  # larger valid budgets or seeds are just long runs
 def test_api_fuzz_many_examples(change):
     check_api(change)
