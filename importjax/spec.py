@@ -29,9 +29,7 @@ FIELD_DOMAINS = {
 
 def check_positive_int(field: str, value: Any) -> int:
     """`value` if it is an integer ≥ 1, else a one-line `SweepError` naming `field`."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise SweepError(f"{field}: got {value!r}, allowed: an integer >= 1")
-    return value
+    return integer(1).check(field, value, SweepError)
 
 
 def check_grid(grid: Mapping[str, Sequence[float]] | None) -> dict[str, tuple[float, ...]]:
