@@ -22,7 +22,7 @@ from envs_jax.core import TEST
 from importjax.report import method_label, write_atomic
 from importjax.rollout import rollout
 from importjax.runs import read_spec, restore_partial
-from importjax.sweep import Sweep
+from importjax.sweeps import Sweep
 
 
 def outcomes(run, episodes: int) -> np.ndarray:

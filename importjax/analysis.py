@@ -8,7 +8,7 @@ import numpy as np
 
 from envs_jax.core import TEST
 from importjax.rollout import Trajectory, rollout
-from importjax.sweep import SweepResult
+from importjax.sweeps import SweepResult
 
 
 def best_arm_after_change(trajectory: Trajectory, horizon: int) -> tuple[np.ndarray, np.ndarray]:

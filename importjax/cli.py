@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import io
 import math
 import signal
 import sys
 import time
+import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
@@ -18,6 +20,14 @@ import tyro
 from envs_jax import FAMILIES
 from envs_jax.domains import DomainError, describe_all
 from importjax.config import GRID_DOMAINS
+from importjax.distributed import (
+    PEER_LOST_EXIT,
+    PeerLostError,
+    ProcessGroup,
+    ProcessGroupError,
+    leave,
+    primary,
+)
 from importjax.execution import configure_cpu_runtime
 from importjax.methods import METHODS
 from importjax.presets import PRESETS
@@ -44,9 +54,41 @@ from importjax.runs import (
     sweep_config,
 )
 from importjax.spec import FIELD_DOMAINS, SweepError, SweepSpec, check_positive_int
-from importjax.sweep import Sweep
+from importjax.sweeps import Sweep
 
 USAGE_ERROR = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class GroupFlags:
+    """Several processes (one per host, or several on one host) as one `jax.distributed` group: every
+    process runs the same command, the runs are spread over all their devices, process 0 writes --out
+    (a directory every process can reach)."""
+
+    distributed: bool = False
+    """join a process group: the options below (or their variables), else the group jax detects (SLURM,
+    Open MPI)"""
+    coordinator_address: str | None = None
+    """HOST:PORT of process 0 (default: $JAX_COORDINATOR_ADDRESS)"""
+    num_processes: int | None = None
+    """processes in the group, 1..4096 (default: $JAX_NUM_PROCESSES)"""
+    process_id: int | None = None
+    """this process, 0..N-1 (default: $JAX_PROCESS_ID)"""
+
+    def join(self) -> None:
+        """Join the group these flags (or the JAX_* variables) describe, if any, unless `entry` has."""
+        import jax
+
+        if jax.distributed.is_initialized():
+            return
+        group = ProcessGroup.from_options(
+            self.coordinator_address, self.num_processes, self.process_id, self.distributed
+        )
+        if group is not None:
+            group.join()
+
+
+Group = Annotated[GroupFlags, tyro.conf.OmitArgPrefixes]
 
 
 def parse_value(text: str) -> int | float | str:
@@ -146,6 +188,7 @@ def _driver(checkpoint_every: int, quiet: bool, tensorboard: bool):
         callbacks = ([] if quiet else [Progress(sweep.total_env_steps, title)]) + (
             [TensorBoard(out / "tensorboard")] if tensorboard else []
         )
+        callbacks = callbacks if primary() else []  # one progress bar and one writer per group
 
         def progress(sweep, chunk, elapsed):
             for callback in callbacks:
@@ -199,6 +242,7 @@ def sweep(
     checkpoint_every: int = 1,
     quiet: bool = False,
     tensorboard: bool = False,
+    group: Group = GroupFlags(),
 ) -> None:
     """Train and evaluate methods over seeds × a grid; write a run directory and print its table.
 
@@ -214,6 +258,7 @@ def sweep(
         quiet: no progress bar.
         tensorboard: also log per-method scalars to OUT/tensorboard (needs the tensorboard extra).
     """
+    group.join()
     spec = SweepSpec(
         env=env,
         env_options=parse_options(env_option, "--env-option"),
@@ -231,8 +276,14 @@ def sweep(
     out = prepare_directory(out or Path("runs") / f"{env}-{time.strftime('%Y%m%d-%H%M%S')}", config, resume)
     title = env_title({"name": env, **spec.env_options})
     _driver(checkpoint_every, quiet, tensorboard)(Sweep.create(spec), out, config, resume, title)
-    print((out / "table.md").read_text())
-    print(f"results in {out}/")
+    print_results(out)
+
+
+def print_results(directory: Path) -> None:
+    """A finished run's table and where it is (process 0 of a group only)."""
+    if primary():
+        print((directory / "table.md").read_text())
+        print(f"results in {directory}/")
 
 
 def reproduce(
@@ -246,6 +297,7 @@ def reproduce(
     checkpoint_every: int = 1,
     quiet: bool = False,
     tensorboard: bool = False,
+    group: Group = GroupFlags(),
 ) -> None:
     """Rerun one of the paper's tables or figures; writes one run directory per setting and table.md.
 
@@ -262,14 +314,16 @@ def reproduce(
         quiet: no progress bar.
         tensorboard: also log per-method scalars to OUT/SETTING/tensorboard (needs the tensorboard extra).
     """
+    group.join()
     check_positive_int("--checkpoint-every", checkpoint_every)
     out = out or Path("runs") / f"{preset}-{budget}"
     started = time.perf_counter()
     driver = _driver(checkpoint_every, quiet, tensorboard)
     check_positive_int("--eval-every", eval_every)
     table = run_reproduction(preset, budget, seeds, eval_episodes, out, resume, driver, eval_every)
-    print(table)
-    print(f"{preset} ({budget}) took {time.perf_counter() - started:.0f} s; results in {out}/")
+    if primary():
+        print(table)
+        print(f"{preset} ({budget}) took {time.perf_counter() - started:.0f} s; results in {out}/")
 
 
 def resume(
@@ -277,6 +331,7 @@ def resume(
     checkpoint_every: int = 1,
     quiet: bool = False,
     tensorboard: bool = False,
+    group: Group = GroupFlags(),
 ) -> None:
     """Continue an interrupted `sweep` or `reproduce` in DIRECTORY from its latest checkpoint, with the
     settings in its config.json (the same as repeating the original command with --resume).
@@ -287,6 +342,7 @@ def resume(
         quiet: no progress bar.
         tensorboard: also log per-method scalars (needs the tensorboard extra).
     """
+    group.join()
     config = read_config(directory)
     if read_reproduction(directory) is not None:
         reproduce(
@@ -303,8 +359,7 @@ def resume(
     prepare_directory(directory, config, resume=True)
     title = config.get("setting") or env_title({"name": spec.env, **spec.env_options})
     _driver(checkpoint_every, quiet, tensorboard)(Sweep.create(spec), directory, config, True, title)
-    print((directory / "table.md").read_text())
-    print(f"results in {directory}/")
+    print_results(directory)
 
 
 def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
@@ -403,12 +458,36 @@ def main(argv: list[str] | None = None) -> None:
             raise
         finally:
             sys.stderr = stderr
-    except DomainError as error:
+    except (DomainError, ProcessGroupError) as error:
         print(f"importjax: error: {error}", file=sys.stderr)
-        raise SystemExit(USAGE_ERROR) from None
+        exit_with(USAGE_ERROR)
+    except PeerLostError as error:
+        print(f"importjax: error: {error}; the checkpoints are kept: rerun every process with --resume",
+              file=sys.stderr)  # fmt: skip
+        exit_with(PEER_LOST_EXIT)
     except KeyboardInterrupt:
         print("importjax: interrupted", file=sys.stderr)
-        raise SystemExit(130) from None
+        exit_with(130)
+    except SystemExit as exit_info:
+        if exit_info.code not in (0, None):
+            exit_with(exit_info.code if isinstance(exit_info.code, int) else 1)
+        raise
+    except Exception:
+        import jax
+
+        if jax.distributed.is_initialized():  # a member of a group leaves at once (see `exit_with`)
+            traceback.print_exc()
+            leave(1)
+        raise
+
+
+def exit_with(status: int) -> None:
+    """Exit with `status`; a member of a process group leaves at once (see `distributed.leave`)."""
+    import jax
+
+    if jax.distributed.is_initialized():
+        leave(status)
+    raise SystemExit(status) from None
 
 
 if __name__ == "__main__":

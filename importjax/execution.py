@@ -12,13 +12,14 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from importjax.config import HParams, stack_hparams
+from importjax.distributed import to_host
 from importjax.methods import METHODS
 from importjax.plan import Group, MethodPlan
 from importjax.problems import Problem
@@ -118,9 +119,11 @@ def padded_size(num_runs: int) -> int:
 
 
 def shard_runs(tree: Any) -> Any:
-    """Split the run axis over every device (`jax.devices()`): each device trains its share of runs.
+    """Split the run axis over every device (`jax.devices()`, those of every process of a
+    `jax.distributed` group): each device trains its share of runs.
 
     With one device this is the identity. Padding rows (copies of the last run) are never read back.
+    Host values must be the same on every process (each keeps the rows of its own devices).
     """
     devices = jax.devices()
     if len(devices) == 1:
@@ -128,26 +131,42 @@ def shard_runs(tree: Any) -> Any:
     mesh = jax.sharding.Mesh(np.array(devices), ("runs",))
     sharding = jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("runs"))
 
-    def pad(leaf):
-        extra = padded_size(leaf.shape[0]) - leaf.shape[0]
-        return jnp.concatenate([leaf, jnp.repeat(leaf[-1:], extra, 0)]) if extra else leaf
+    def place(leaf):
+        if isinstance(leaf, jax.Array) and not leaf.is_fully_addressable:  # already spread (padded)
+            return leaf if leaf.sharding == sharding else jax.device_put(leaf, sharding)
+        host = np.asarray(leaf)
+        extra = padded_size(host.shape[0]) - host.shape[0]
+        if extra:
+            host = np.concatenate([host, np.repeat(host[-1:], extra, 0)])
+        # Each process places its own devices' rows (`device_put` would compare the values across
+        # processes first, one collective per leaf, and call NaN-initialised leaves different).
+        return jax.make_array_from_callback(host.shape, sharding, lambda index: host[index])
 
-    return jax.device_put(jax.tree.map(pad, tree), sharding)
+    return jax.tree.map(place, tree)
+
+
+class Progress(NamedTuple):
+    """Where a group's runs are, on the host: read by progress bars, `done` and the results."""
+
+    env_steps: np.ndarray  # (runs,)
+    diverged: np.ndarray
+    done: np.ndarray
 
 
 def init_runs(
-    init: Callable[[jax.Array, HParams], RunState], keys: jax.Array, hparams: HParams, one_at_a_time: bool
+    init: Callable[[jax.Array, HParams], RunState], keys: np.ndarray, hparams: HParams, one_at_a_time: bool
 ) -> RunState:
-    """`init` (jitted, one run) for each row of `keys` and `hparams`, stacked along a run axis."""
+    """`init` (jitted, one run) for each row of `keys` and `hparams` (host values, the same on every
+    process of a group), stacked along a run axis and split over the devices (`shard_runs`)."""
     if not one_at_a_time:
-        return jax.vmap(init)(keys, hparams)
+        return jax.vmap(init)(shard_runs(keys), shard_runs(hparams))
     # Rows sliced and states stacked on the host: a device-side stack of N states compiles an N-operand
     # concatenation per leaf, minutes for thousands of runs.
     keys, hparams = np.asarray(keys), jax.tree.map(np.asarray, hparams)
     states = [
         jax.device_get(init(keys[i], jax.tree.map(lambda x, i=i: x[i], hparams))) for i in range(len(keys))
     ]
-    return jax.tree.map(lambda *leaves: jnp.asarray(np.stack(leaves)), *states)
+    return shard_runs(jax.tree.map(lambda *leaves: jnp.asarray(np.stack(leaves)), *states))
 
 
 @dataclasses.dataclass(eq=False)
@@ -161,13 +180,18 @@ class GroupRun:
     evals_per_chunk: int
     policy: ExecutionPolicy
     state: RunState | None = None
-    records: list[EvalRecord] = dataclasses.field(default_factory=list)
+    records: list[EvalRecord] = dataclasses.field(default_factory=list)  # on the host after `collect`
+    progress: Progress | None = None
+    latest: EvalRecord | None = None  # the last chunk's records, on the devices until `collect`
     busy_seconds: float = 0.0  # wall time spent in `step` (compilation included)
 
     def __post_init__(self):
         self._init = jax.jit(self.trainer.init)
         self._chunk = jax.jit(self._vmapped("chunk", None), static_argnums=3)
-        self._done = jax.jit(jax.vmap(self.trainer.done))
+        self._progress = jax.jit(
+            jax.vmap(lambda state: Progress(state.env_steps, state.diverged, self.trainer.done(state)))
+        )
+        self.host_hparams = jax.tree.map(np.asarray, self.hparams)
         self.hparams = shard_runs(self.hparams)
         self.stepwise = self.policy.stepwise_image_updates and self.trainer.method.networks.image_obs
         if self.stepwise:
@@ -195,14 +219,15 @@ class GroupRun:
         return self.trainer.method.problem.env_params
 
     @property
-    def keys(self) -> jax.Array:
-        seeds = jnp.tile(jnp.arange(self.num_seeds), len(self.group.config_indices))
-        return shard_runs(jax.vmap(jax.random.PRNGKey)(seeds))
+    def keys(self) -> np.ndarray:
+        """Each run's key, from its seed (on the host)."""
+        seeds = np.tile(np.arange(self.num_seeds), len(self.group.config_indices))
+        return np.asarray(jax.vmap(jax.random.PRNGKey)(seeds))
 
     def start(self) -> None:
-        state = init_runs(self._init, self.keys, self.hparams, self.policy.init_one_at_a_time)
-        self.state = shard_runs(state)
+        self.state = init_runs(self._init, self.keys, self.host_hparams, self.policy.init_one_at_a_time)
         self.records = []
+        self.collect()
 
     def lower(self) -> jax.stages.Lowered:
         """The compiled chunk's lowering for the current state (its HLO, memory analysis)."""
@@ -211,10 +236,19 @@ class GroupRun:
     @property
     def done(self) -> bool:
         """Every run is over budget (or diverged), after at least one chunk."""
-        return bool(self.records) and bool(np.all(self._done(self.state)))
+        return bool(self.records) and bool(np.all(self.progress.done))
 
-    def step(self) -> EvalRecord:
-        """One chunk: `evals_per_chunk` evaluation periods; returns their records."""
+    def collect(self) -> None:
+        """The latest chunk's records and the runs' progress, brought to the host (gathered from every
+        process of a group, so every process calls this for every group in the same order)."""
+        progress, record = to_host((self._progress(self.state), self.latest))
+        self.progress = Progress(*progress)
+        if record is not None:
+            self.records.append(EvalRecord(*record))
+        self.latest = None
+
+    def step(self) -> None:
+        """One chunk: `evals_per_chunk` evaluation periods (their records in `latest` until `collect`)."""
         started = time.perf_counter()
         if self.stepwise:
             valid = self._training(self.state)
@@ -224,10 +258,9 @@ class GroupRun:
             record = jax.tree.map(lambda x: x[:, None], record)  # one evaluation: (runs, 1)
         else:
             self.state, record = self._chunk(self.state, self.hparams, self.env_params, self.evals_per_chunk)
-        self.records.append(record)
+        self.latest = record
         jax.block_until_ready(self.state)
         self.busy_seconds += time.perf_counter() - started
-        return record
 
     def stacked(self) -> EvalRecord:
         """All records so far as (runs, E) arrays."""
@@ -235,10 +268,7 @@ class GroupRun:
             runs = padded_size(self.num_runs)
             return EvalRecord(*(np.zeros((runs, 0), t) for t in (np.int32, np.float32, np.float32, bool)))
         return EvalRecord(
-            *(
-                np.concatenate([np.asarray(getattr(r, f)) for r in self.records], 1)
-                for f in EvalRecord._fields
-            )
+            *(np.concatenate([getattr(r, f) for r in self.records], 1) for f in EvalRecord._fields)
         )
 
 

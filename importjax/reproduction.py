@@ -8,11 +8,19 @@ from pathlib import Path
 
 import jax
 
+from importjax.distributed import primary
 from importjax.presets import PAPER_EVAL_EVERY, PRESETS, Preset
 from importjax.report import table_markdown, write_atomic
-from importjax.runs import new_directory, prepare_directory, read_summary, run_sweep, sweep_config
+from importjax.runs import (
+    group_context,
+    new_directory,
+    prepare_directory,
+    read_summary,
+    run_sweep,
+    sweep_config,
+)
 from importjax.spec import SweepError
-from importjax.sweep import Sweep
+from importjax.sweeps import Sweep
 
 # Drives one setting's sweep: (sweep, directory, config, resume, title, resume hint: None, the
 # reproduction gives it).
@@ -51,19 +59,21 @@ def reproduce(
     config = {"command": "reproduce", "preset": preset, "budget": budget, "seeds": seeds}
     config["eval_episodes"] = eval_episodes
     config["eval_every"] = eval_every
+    config.update(group_context())
     specs = {s.name: spec.spec(s, budget, seeds, eval_episodes, eval_every) for s in spec.settings}
     out = prepare_directory(out, config, resume)
     # Every setting planned (and its memory checked) before anything runs.
     sweeps = {s.name: Sweep.create(specs[s.name]) for s in spec.settings if not _finished(out, s.name)}
     with new_directory(out, resume, f"importjax resume {out}"):
-        if not resume:
+        if not resume and primary():
             write_atomic(out / "config.json", json.dumps(config, indent=2) + "\n")
         run_setting = run_setting or _run_setting
         for setting in spec.settings:
             directory = out / slug(setting.name)
             if setting.name not in sweeps:
                 continue  # finished before an interruption
-            setting_config = sweep_config(specs[setting.name], **config, setting=setting.name)
+            context = {k: v for k, v in config.items() if k not in group_context()}
+            setting_config = sweep_config(specs[setting.name], **context, setting=setting.name)
             again = resume and directory.exists()
             prepare_directory(directory, setting_config, again)
             run_setting(sweeps[setting.name], directory, setting_config, again, setting.name, None)
@@ -93,5 +103,6 @@ def render_reproduction(out: Path, preset: str) -> str:
             summaries[setting.name] = read_summary(path)
             paper[setting.name] = setting.paper
     table = table_markdown(summaries, paper if any(paper.values()) else None, spec.title)
-    write_atomic(Path(out) / "table.md", table)
+    if primary():
+        write_atomic(Path(out) / "table.md", table)
     return table

@@ -17,10 +17,11 @@ from typing import Any
 import orbax.checkpoint as ocp
 
 from envs_jax.domains import DomainError
+from importjax.distributed import PeerWatch, barrier, collective, multiprocess, peer_seconds, primary
 from importjax.execution import Watchdog
 from importjax.report import read_curves, write_json, write_results
 from importjax.spec import SweepError, SweepSpec
-from importjax.sweep import Sweep, SweepResult
+from importjax.sweeps import Sweep, SweepResult
 
 CONFIG_FILE = "config.json"
 CHECKPOINTS = "checkpoints"
@@ -81,8 +82,9 @@ def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
         saved = out / CONFIG_FILE
         if not saved.is_file():
             raise SweepError(f"--resume: {str(out)!r} holds no {CONFIG_FILE}; allowed: a run directory")
-        previous = _normalised(read_json(saved))
-        config = _normalised(config)
+        previous = read_json(saved)
+        check_same_group(out, previous)
+        previous, config = (_normalised(_without_group(c)) for c in (previous, config))
         if previous != config:
             changed = sorted(k for k in set(previous) | set(config) if previous.get(k) != config.get(k))
             raise SweepError(
@@ -92,6 +94,36 @@ def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
     elif out.exists():
         raise SweepError(f"--out: {str(out)!r} exists; allowed: a new directory, or add --resume")
     return out
+
+
+GROUP_KEYS = ("processes", "devices")  # where a run was made: config.json records them
+
+
+def group_context() -> dict[str, int]:
+    """The process and device counts a run is made with (it resumes with the same only: the run axis
+    is padded to a multiple of the device count, and each process checkpoints its own shards)."""
+    import jax
+
+    return {"processes": jax.process_count(), "devices": jax.device_count()}
+
+
+def check_same_group(out: Path, saved: dict[str, Any]) -> None:
+    """Refuse to resume a run made with another process or device count (one line naming it)."""
+    live = group_context()
+    if saved.get("processes", 1) != live["processes"]:
+        raise SweepError(
+            f"--num-processes: got {live['processes']}, allowed: {saved.get('processes', 1)} (the process "
+            f"count {str(out)!r} was made with)"
+        )
+    if "devices" in saved and saved["devices"] != live["devices"]:
+        raise SweepError(
+            f"devices: got {live['devices']}, allowed: {saved['devices']} (the device count {str(out)!r} "
+            "was made with)"
+        )
+
+
+def _without_group(config: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in config.items() if k not in GROUP_KEYS}
 
 
 def _normalised(config: dict[str, Any]) -> dict[str, Any]:
@@ -105,8 +137,9 @@ def _normalised(config: dict[str, Any]) -> dict[str, Any]:
 
 
 def sweep_config(spec: SweepSpec, **context: Any) -> dict[str, Any]:
-    """A run directory's config.json: how it was made (`command`, ...) and its sweep spec."""
-    return {**context, **spec.to_json()}
+    """A run directory's config.json: how it was made (`command`, ..., the process and device counts)
+    and its sweep spec."""
+    return {**context, **group_context(), **spec.to_json()}
 
 
 def read_config(directory: Path) -> dict[str, Any]:
@@ -190,8 +223,14 @@ def writer_lock(directory: Path) -> Iterator[None]:
 def new_directory(out: Path, resume: bool, resume_hint: str | None = None) -> Iterator[Path]:
     """Create `out` (unless resuming) and lock it for the block. If the block fails before anything
     worth keeping was written (no checkpoint), `out` is removed again, with the parent directories
-    this call created while they are empty; otherwise `resume_hint` (if any) is printed."""
+    this call created while they are empty; otherwise `resume_hint` (if any) is printed.
+
+    In a process group, process 0 does all this and the others wait for it."""
     out = Path(out)
+    if not primary():
+        barrier(f"made {out}")
+        yield out
+        return
     created = []  # directories this call made, deepest first
     if not resume:
         created = [p for p in [out, *out.parents] if not p.exists()]
@@ -207,6 +246,7 @@ def new_directory(out: Path, resume: bool, resume_hint: str | None = None) -> It
             ) from None
     try:
         with writer_lock(out):
+            barrier(f"made {out}")
             yield out
     except BaseException as error:
         if not _has_checkpoint(out):
@@ -323,9 +363,17 @@ def _check_like(metadata: Any, live: Any) -> None:
 
 
 def restore_partial(out: Path, sweep: Sweep) -> int:
-    """Load an unfinished run's latest checkpoint into `sweep` (read only); returns its chunk count."""
+    """Load an unfinished run's latest checkpoint into `sweep` (read only); returns its chunk count.
+
+    A run made on N devices (a process group's included) is read on N devices."""
     if not (Path(out) / CHECKPOINTS).is_dir():
         return 0
+    saved, live = read_config(out).get("devices"), group_context()["devices"]
+    if saved is not None and saved != live:
+        raise RunDirectoryError(
+            f"devices: got {live}, allowed: {saved} (the device count {str(out)!r} was made with; on one "
+            f"host: XLA_FLAGS=--xla_force_host_platform_device_count={saved} importjax report {out})"
+        )
     manager = checkpoint_manager(out, read_only=True)
     sweep.start()
     try:
@@ -364,41 +412,51 @@ def run_sweep(
     before its first checkpoint leaves nothing behind; one that fails later prints how to continue
     (`resume_hint`: "" for `importjax resume OUT`, None for nothing, when a caller says it). On the CPU
     backend a `Watchdog` ends a process that stops making progress. `stop_after` ends the process's
-    work after that many chunks (for tests of resume).
+    work after that many chunks (for tests of resume). In a process group every process calls this
+    with the same arguments; process 0 writes the files, all of them write the checkpoints.
     """
     out = Path(out)
     hint = f"importjax resume {out}" if resume_hint == "" else resume_hint
     seconds = stall_seconds() if sweep.policy.watch_for_stalls else None
     with new_directory(out, resume, hint):
-        if not resume:
+        if not resume and primary():
             write_json(out / CONFIG_FILE, config)
-        manager = checkpoint_manager(out)
+        manager, leaving = checkpoint_manager(out), False
+        peers = PeerWatch(peer_seconds(), "the checkpoints are kept: rerun every process with --resume")
+
+        def stalled() -> str:
+            again = hint or f"importjax resume {out}"
+            return (
+                f"importjax: error: no progress for {seconds:.0f} s at 0 % CPU (XLA's CPU runtime has "
+                f"been seen to wedge); the checkpoints are kept; continue with: {again}"
+            )
+
         try:
-            sweep.start()
-            chunk = restore_latest(manager, sweep) if resume else 0
-
-            def stalled() -> str:
-                again = hint or f"importjax resume {out}"
-                return (
-                    f"importjax: error: no progress for {seconds:.0f} s at 0 % CPU (XLA's CPU runtime has "
-                    f"been seen to wedge); the checkpoints are kept; continue with: {again}"
-                )
-
-            started = time.perf_counter()
-            with Watchdog(seconds, stalled) if seconds else contextlib.nullcontext():
-                while not sweep.done:
-                    sweep.step()
-                    chunk += 1
-                    if chunk % checkpoint_every == 0 or sweep.done:
-                        save_checkpoint(manager, chunk, sweep)  # asynchronous: it overlaps the next chunk
-                    if progress is not None:
-                        progress(sweep, chunk, time.perf_counter() - started)
-                    if stop_after is not None and chunk >= stop_after and not sweep.done:
-                        return None
+            with peers, collective("training"):
+                sweep.start()
+                chunk = restore_latest(manager, sweep) if resume else 0
+                started = time.perf_counter()
+                with Watchdog(seconds, stalled) if seconds else contextlib.nullcontext():
+                    while not sweep.done:
+                        sweep.step()
+                        chunk += 1
+                        if chunk % checkpoint_every == 0 or sweep.done:
+                            save_checkpoint(manager, chunk, sweep)  # asynchronous: overlaps the next chunk
+                        if progress is not None:
+                            progress(sweep, chunk, time.perf_counter() - started)
+                        if stop_after is not None and chunk >= stop_after and not sweep.done:
+                            return None
+        except BaseException:
+            # In a group, a process that fails leaves at once: a checkpoint being written cannot commit
+            # without the others, and waiting for it would wait for them.
+            leaving = multiprocess()
+            raise
         finally:
-            with contextlib.suppress(Exception):  # a checkpoint still being written commits (or not) first
-                manager.wait_until_finished()
-            manager.close()
+            if not leaving:
+                with contextlib.suppress(Exception):  # a checkpoint still being written commits (or not)
+                    manager.wait_until_finished()
+                manager.close()
         result = sweep.result()
-        write_results(out, result, title)
+        if primary():
+            write_results(out, result, title)
         return result

@@ -12,7 +12,7 @@ from importjax.cli import main
 from importjax.presets import PRESETS
 from importjax.runs import run_sweep
 from importjax.spec import SweepSpec
-from importjax.sweep import Sweep
+from importjax.sweeps import Sweep
 
 from tiny import SUMMARY_METHOD_KEYS, TINY_ENV, TINY_GRID, tiny_cli_args
 

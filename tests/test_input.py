@@ -5,6 +5,7 @@ import dataclasses
 import inspect
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -23,7 +24,7 @@ from importjax.config import GRID_DOMAINS, GRID_KEYS
 from importjax.execution import GroupRun
 from importjax.runs import new_directory, run_sweep, writer_lock
 from importjax.spec import SweepSpec
-from importjax.sweep import Sweep
+from importjax.sweeps import Sweep
 
 from tiny import TINY_ENV, TINY_GRID, tiny_cli_args
 
@@ -120,8 +121,13 @@ def test_the_api_and_the_cli_refuse_the_same_input_with_the_same_line(tmp_path, 
     with pytest.raises(SystemExit) as exit_info:
         main(["sweep", "--quiet", "--out", str(out), *cli_args(arguments)])
     assert exit_info.value.code == 2
-    assert capsys.readouterr().err == f"importjax: error: {message}\n"
+    # The same line, but for the memory available, which other processes change meanwhile.
+    assert without_available(capsys.readouterr().err) == without_available(f"importjax: error: {message}\n")
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def without_available(line: str) -> str:
+    return re.sub(r"[0-9.]+ GiB is available", "N GiB is available", line)
 
 
 def test_integral_floats_of_integer_options_are_normalised():

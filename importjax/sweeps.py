@@ -72,23 +72,26 @@ class Sweep:
     def step(self) -> None:
         """One chunk of every group that still has budget left (`policy.concurrent_groups` at a time).
 
-        Groups share nothing, so the order they run in changes no result."""
+        Groups share nothing, so the order they run in changes no result. Their results are then
+        brought to the host one group after another, in the same order on every process."""
         pending = [run for _, run in self.group_runs if not run.done]
         workers = min(self.policy.concurrent_groups, len(pending))
         if workers <= 1:
             for run in pending:
                 run.step()
-            return
-        with concurrent.futures.ThreadPoolExecutor(workers) as pool:
-            for future in [pool.submit(run.step) for run in pending]:
-                future.result()
+        else:
+            with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+                for future in [pool.submit(run.step) for run in pending]:
+                    future.result()
+        for run in pending:
+            run.collect()
 
     def env_steps_reached(self) -> dict[str, int]:
         """Per method, the env steps of its slowest run (the budget for methods that do not learn)."""
         reached: dict[str, int] = {}
         for name, run in self.group_runs:
             steps = (
-                int(np.asarray(run.state.env_steps).min())
+                int(run.progress.env_steps[: run.num_runs].min())
                 if run.trainer.method.learns
                 else self.total_env_steps
             )
@@ -105,14 +108,14 @@ class Sweep:
         for i, (name, run) in enumerate(self.group_runs):
             run.state = states[f"{i}-{name}"]
             run.records = [EvalRecord(**{f: np.asarray(v) for f, v in records[f"{i}-{name}"].items()})]
+            run.collect()
 
     def result(self) -> SweepResult:
         """Every method's records so far, with the selection of the paper's appendix C."""
         methods = {}
         for name, method_plan in self.plans.items():
             groups = [
-                (run.group.config_indices, run.stacked(), np.asarray(run.state.diverged))
-                for run in self.runs[name]
+                (run.group.config_indices, run.stacked(), run.progress.diverged) for run in self.runs[name]
             ]
             methods[name] = method_result(name, method_plan.configs, groups, self.spec.seeds)
         env = {"name": self.spec.env, **self.spec.env_options}

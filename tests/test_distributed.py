@@ -1,0 +1,170 @@
+"""A sweep over two processes (`jax.distributed`, CPU collectives over loopback) equals one process; a
+process that stops is reported, not waited for; the run resumes with the same process count only."""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from importjax.distributed import ProcessGroup, ProcessGroupError
+
+from tiny import TINY_ENV, TINY_GRID
+
+# Three seeds of two methods: 6 runs, so 3 per process; two configs of IMPORT's entropy coefficient.
+SWEEP = [
+    "sweep",
+    *("--env", "bandit", "--methods", "import", "ucb", "--seeds", "3"),
+    "--env-option",
+    *(f"{key}={value}" for key, value in TINY_ENV.items()),
+    "--grid",
+    *(f"{key}={values[0]}" for key, values in TINY_GRID.items()),
+    "entropy_coef=0.01,0.001",
+    *("--eval-every", "5", "--eval-episodes", "10", "--evals-per-chunk", "1", "--quiet"),
+]
+ENV = {
+    **os.environ,
+    "JAX_COMPILATION_CACHE_DIR": "/tmp/importjax-test-jax-cache",
+    "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+    "IMPORTJAX_STALL_SECONDS": "120",
+    "IMPORTJAX_PEER_SECONDS": "10",
+}
+COMMAND = [sys.executable, "-m", "importjax.entry"]
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def start_group(args: list[str], processes: int = 2) -> list[subprocess.Popen]:
+    """`importjax ARGS` as each process of a group on loopback, as the README's recipe runs it."""
+    address = f"127.0.0.1:{free_port()}"
+    return [
+        subprocess.Popen(
+            [
+                *COMMAND,
+                *args,
+                "--coordinator-address",
+                address,
+                "--num-processes",
+                str(processes),
+                "--process-id",
+                str(i),
+            ],
+            env=ENV,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        for i in range(processes)
+    ]
+
+
+def finish(group: list[subprocess.Popen], timeout: float = 420) -> list[tuple[int, str, str]]:
+    results = []
+    for process in group:
+        try:
+            out, err = process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            for other in group:
+                other.kill()
+            raise
+        results.append((process.returncode, out, err))
+    return results
+
+
+def run_one(args: list[str]) -> subprocess.CompletedProcess:
+    """`importjax ARGS` as a single process."""
+    return subprocess.run([*COMMAND, *args], env=ENV, capture_output=True, text=True, timeout=420)
+
+
+def same_results(a: Path, b: Path) -> bool:
+    return all((a / name).read_bytes() == (b / name).read_bytes() for name in ("summary.json", "curves.csv"))
+
+
+def test_a_stopped_process_is_reported_then_the_group_resumes_to_the_single_process_result(tmp_path):
+    budget = ["--total-env-steps", "4000"]  # 100 updates, 20 chunks, a checkpoint after each
+    one, two = tmp_path / "one", tmp_path / "two"
+    group = start_group([*SWEEP, *budget, "--out", str(two)])
+    single = subprocess.Popen([*COMMAND, *SWEEP, *budget, "--out", str(one)], env=ENV, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    deadline = time.time() + 300
+    while not any(p.name.isdigit() for p in (two / "checkpoints").glob("*")) and time.time() < deadline:
+        assert all(p.poll() is None for p in group), [p.communicate() for p in group]
+        time.sleep(0.1)
+    # Process 1 stops answering (SIGSTOP: its sockets stay open, so collectives would wait for it
+    # forever; a killed process's closed sockets fail the next collective at once, the easy case).
+    group[1].send_signal(signal.SIGSTOP)
+    stopped_at = time.time()
+    status, _, err = finish(group[:1], timeout=120)[0]
+    took = time.time() - stopped_at
+    group[1].kill()
+    group[1].wait()
+    # The other stops within a bounded time (IMPORTJAX_PEER_SECONDS = 10 here), with one line.
+    assert status == 4, err  # PEER_LOST_EXIT
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("importjax: error: process 0 of 2: process 1 sent no heartbeat for 10 s"), err
+    assert "--resume" in last
+    assert took < 40, took
+    assert (two / "config.json").is_file()  # the directory and its checkpoints are kept
+    # Another process count is refused in one line, before anything compiles.
+    refused = run_one(["resume", str(two)])
+    assert refused.returncode == 2
+    assert (
+        refused.stderr.strip()
+        .splitlines()[-1]
+        .startswith("importjax: error: --num-processes: got 1, allowed: 2")
+    ), refused.stderr
+    # Both processes rerun with --resume: the run continues and ends as the uninterrupted single-process
+    # run does, bit for bit (each run's program is the same on any device, and runs never mix).
+    resumed = finish(start_group([*SWEEP, *budget, "--out", str(two), "--resume"]))
+    for status, _, err in resumed:
+        assert status == 0, err
+    assert "results in" in resumed[0][1] and "results in" not in resumed[1][1]  # process 0 reports
+    assert single.wait(timeout=420) == 0, single.communicate()
+    assert same_results(one, two)
+
+
+@pytest.mark.parametrize(
+    ("argv", "environ", "message"),
+    [
+        (["sweep", "--num-processes", "2"], {}, "--coordinator-address, --num-processes, --process-id: got"),
+        (["sweep", "--num-processes", "two"], {}, "--num-processes: got 'two', allowed: an integer"),
+        (["sweep", "--num-processes", "0", "--process-id", "0", "--coordinator-address", "h:1"], {},
+         "--num-processes: got 0, allowed: an integer in [1, 4096]"),
+        (["resume", "d", "--num-processes", "2", "--process-id", "2", "--coordinator-address", "h:1"], {},
+         "--process-id: got 2, allowed: an integer in [0, 1]"),
+        (["reproduce", "table1", "--num-processes", "2", "--process-id", "0", "--coordinator-address", "h"],
+         {}, "--coordinator-address: got 'h', allowed: HOST:PORT"),
+        (["sweep"], {"JAX_NUM_PROCESSES": "x"}, "JAX_NUM_PROCESSES: got 'x', allowed: an integer"),
+    ],
+)  # fmt: skip
+def test_bad_group_options_are_refused_in_one_line(argv, environ, message):
+    with pytest.raises(ProcessGroupError) as refusal:
+        ProcessGroup.from_argv(argv, environ)
+    assert str(refusal.value).startswith(message) and "\n" not in str(refusal.value)
+
+
+def test_group_options_from_flags_or_variables():
+    environ = {"JAX_COORDINATOR_ADDRESS": "h0:1234", "JAX_NUM_PROCESSES": "4", "JAX_PROCESS_ID": "3"}
+    assert ProcessGroup.from_argv(["sweep"], environ) == ProcessGroup("h0:1234", 4, 3)
+    flags = ["sweep", "--process-id=1", "--num-processes", "2", "--coordinator-address", "h1:99"]
+    assert ProcessGroup.from_argv(flags, environ) == ProcessGroup("h1:99", 2, 1)
+    assert ProcessGroup.from_argv(["sweep", "--seeds", "3"], {}) is None
+    assert (
+        ProcessGroup.from_argv(["report", "--num-processes", "2"], environ) is None
+    )  # not a training command
+    assert ProcessGroup.from_argv(["sweep", "--help", "--num-processes", "2"], {}) is None
+    assert ProcessGroup.from_argv(["sweep", "--distributed"], {}) == ProcessGroup()  # jax detects the group
+
+
+def test_a_bad_group_option_is_refused_before_jax_starts():
+    process = run_one(["sweep", "--num-processes", "2", "--process-id", "5", "--coordinator-address", "h:1"])
+    assert process.returncode == 2
+    assert process.stderr.strip() == "importjax: error: --process-id: got 5, allowed: an integer in [0, 1]"
