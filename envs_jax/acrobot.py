@@ -40,7 +40,7 @@ class AcrobotParams(environment.EnvParams):
     split: int = core.TRAIN
     torque_noise_max: float = 0.1
     max_steps_in_episode: int = 500
-    task_scale: float = 1.0  # μ = task_scale · draw (0: gymnasium's Acrobot-v1 physics throughout)
+    task_scale: float = 1.0  # μ = task_scale · draw (0: gymnasium's Acrobot-v1 physics, μ = 0)
 
 
 def physics(mu: jax.Array) -> dict[str, jax.Array]:

@@ -42,7 +42,7 @@ class CartPoleParams(environment.EnvParams):
     rho: float = 0.0
     split: int = core.TRAIN
     max_steps_in_episode: int = 100
-    task_scale: float = 1.0  # μ = task_scale · draw (0: μ = 0, which has no push: force_mag = 10μ4)
+    task_scale: float = 1.0  # μ = task_scale · draw + (1 − task_scale) · (0, 0, 0, 0, 1): 0 is CartPole-v1
 
 
 def physics(mu: jax.Array) -> dict[str, jax.Array]:
@@ -83,6 +83,7 @@ class CartPole(core.BoxTaskEnvironment):
     gymnax_id = "CartPole-importjax"
     params_type = CartPoleParams
     option_domains = {**core.RHO, **core.MAX_STEPS, **core.TASK_SCALE}
+    default_task = (0.0, 0.0, 0.0, 0.0, 1.0)  # gymnasium's CartPole-v1: physics((0, 0, 0, 0, 1))
 
     task_dim = TASK_DIM
     init_uniforms = 4
@@ -141,7 +142,7 @@ class CartPoleTask(CartPole):
         # One uniform picks the training id or the pool element: only the current split's is kept.
         task_id = core.uniform_index(uniforms[0], self.num_train_tasks)
         dynamics = core.task_from_split(uniforms[0], params.split, self.train_pool[task_id], self.eval_pools)
-        dynamics = params.task_scale * dynamics
+        dynamics = self.scaled_task(dynamics, params)
         one_hot = jax.nn.one_hot(task_id, self.num_train_tasks) * (params.split == core.TRAIN)
         return {"task": one_hot, "dynamics": dynamics}
 

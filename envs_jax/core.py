@@ -177,6 +177,13 @@ class BoxTaskEnvironment(TaskEnvironment):
     """A family whose task μ is a vector in [-1, 1]^task_dim: uniform in train, from the pools otherwise."""
 
     task_dim: ClassVar[int]
+    # The μ of the reference physics (gymnasium's): where `task_scale` = 0 holds every task.
+    default_task: ClassVar[tuple[float, ...] | None] = None  # None: μ = 0
+
+    def scaled_task(self, task: jax.Array, params: Any) -> jax.Array:
+        """μ = task_scale · draw + (1 − task_scale) · default_task (exactly the draw at task_scale = 1)."""
+        default = jnp.asarray(self.default_task or (0.0,) * self.task_dim, jnp.float32)
+        return params.task_scale * task + (1.0 - params.task_scale) * default
 
     @property
     def task_uniforms(self) -> int:
@@ -188,7 +195,7 @@ class BoxTaskEnvironment(TaskEnvironment):
     def task_from_uniforms(self, uniforms: jax.Array, params: Any) -> TaskFields:
         fresh = 2.0 * uniforms - 1.0
         task = task_from_split(uniforms[0], params.split, fresh, self.eval_pools)
-        return {"task": params.task_scale * task}
+        return {"task": self.scaled_task(task, params)}
 
     def task_space(self, params: Any = None) -> spaces.Box:
         return spaces.Box(-1.0, 1.0, (self.task_dim,), jnp.float32)
@@ -250,6 +257,7 @@ def make_params(params_type: type, domains: Mapping[str, Domain], options: Mappi
 
 
 RHO = {"rho": PROBABILITY}
-# μ = task_scale · (a draw in [-1, 1]^D): 0 holds every task at μ = 0 (for Acrobot, gymnasium's physics).
+# μ = task_scale · (a draw in [-1, 1]^D) + (1 − task_scale) · the family's default task: 0 holds every task at
+# gymnasium's physics.
 TASK_SCALE = {"task_scale": PROBABILITY}
 MAX_STEPS = {"max_steps_in_episode": integer(1, 100_000)}

@@ -483,10 +483,11 @@ def test_step_and_step_env_share_the_dynamics(family):
 
 
 @pytest.mark.parametrize("family", ["cartpole", "acrobot"])
-def test_task_scale_scales_every_split_and_zero_holds_mu_at_zero(family):
+def test_task_scale_shrinks_every_split_towards_gymnasiums_physics(family):
     keys = jax.random.split(jax.random.PRNGKey(0), 64)
     for split in ("train", "val", "test"):
         env, params = envs_jax.make(family, split=split)
+        default = np.asarray(env.default_task or np.zeros(env.task_dim), np.float32)
 
         def tasks(scale, env=env, params=params):
             states = jax.vmap(env.reset_env, in_axes=(0, None))(keys, params.replace(task_scale=scale))[1]
@@ -494,5 +495,14 @@ def test_task_scale_scales_every_split_and_zero_holds_mu_at_zero(family):
 
         full = tasks(1.0)
         assert np.abs(full).max() > 0.5
-        np.testing.assert_allclose(tasks(0.5), 0.5 * full, rtol=1e-6)
-        np.testing.assert_array_equal(tasks(0.0), 0.0)
+        np.testing.assert_allclose(tasks(0.5), 0.5 * full + 0.5 * default, rtol=1e-6, atol=1e-7)
+        np.testing.assert_array_equal(tasks(0.0), np.broadcast_to(default, full.shape))
+
+
+def test_cartpole_at_task_scale_zero_is_gymnasiums_cartpole_v1():
+    env, params = envs_jax.make("cartpole", task_scale=0.0)
+    _, state = env.reset_env(jax.random.PRNGKey(0), params)
+    physics = {k: float(v) for k, v in envs_jax.cartpole.physics(env.task(state)).items()}
+    assert physics == pytest.approx(
+        {"gravity": 9.8, "masscart": 1.0, "masspole": 0.1, "length": 0.5, "force_mag": 10.0}
+    )
