@@ -70,11 +70,12 @@ class ProcessGroup:
         if not distributed and all(v is None for v in values.values()):
             return None
         group = cls(**values)
-        group.check()
+        group.check(complete=not distributed)
         return group
 
-    def check(self) -> None:
-        """Raise `ProcessGroupError` (one line naming the option) unless the options can form a group."""
+    def check(self, complete: bool = True) -> None:
+        """Raise `ProcessGroupError` (one line naming the option) unless the options can form a group;
+        `complete`: all three are given (else jax's cluster detection supplies those missing)."""
         if self.coordinator_address is not None:
             host, _, port = self.coordinator_address.rpartition(":")
             if not host or not port.isdigit() or not 0 < int(port) < 65536:
@@ -87,10 +88,10 @@ class ProcessGroup:
         if self.process_id is not None:
             _check_integer("--process-id", self.process_id, 0, (self.num_processes or MAX_PROCESSES) - 1)
         given = [v is not None for v in dataclasses.astuple(self)]
-        if any(given) and not all(given):
+        if complete and any(given) and not all(given):
             raise ProcessGroupError(
                 "--coordinator-address, --num-processes, --process-id: got only some; allowed: all three, "
-                "or none of them under a cluster jax detects (SLURM, Open MPI)"
+                "or --distributed under a cluster jax detects (SLURM, Open MPI)"
             )
 
     def join(self) -> None:

@@ -162,6 +162,8 @@ def test_group_options_from_flags_or_variables():
     )  # not a training command
     assert ProcessGroup.from_argv(["sweep", "--help", "--num-processes", "2"], {}) is None
     assert ProcessGroup.from_argv(["sweep", "--distributed"], {}) == ProcessGroup()  # jax detects the group
+    partial = ProcessGroup.from_argv(["sweep", "--distributed"], {"JAX_COORDINATOR_ADDRESS": "h0:1"})
+    assert partial == ProcessGroup("h0:1")  # jax's detection supplies the rest
 
 
 def test_a_bad_group_option_is_refused_before_jax_starts():
