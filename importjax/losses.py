@@ -6,10 +6,10 @@ paper's Algorithm 2.
 
 from __future__ import annotations
 
-import distrax
 import jax
 import jax.numpy as jnp
 
+from importjax.actions import ActionHead
 from importjax.rollout import Trajectory
 
 
@@ -50,6 +50,7 @@ def policy_gradient_loss(
     entropy_coef: jax.Array,
     critic_coef: jax.Array,
     use_critic: bool,
+    action_head: ActionHead,
     pg_weight: jax.Array | float = 1.0,
     return_steps: int = 0,
 ) -> jax.Array:
@@ -62,7 +63,7 @@ def policy_gradient_loss(
         returns = discounted_returns(trajectory, gamma)
     baseline = trajectory.values if use_critic else jnp.zeros_like(returns)
     advantage = jax.lax.stop_gradient(returns - baseline)
-    policy = distrax.Categorical(logits=trajectory.logits)
+    policy = action_head.distribution(trajectory.policy_outputs)
     loss = -pg_weight * episode_mean(policy.log_prob(trajectory.actions) * advantage, trajectory)
     loss -= entropy_coef * episode_mean(policy.entropy(), trajectory)
     if use_critic:

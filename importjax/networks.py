@@ -20,6 +20,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from importjax.actions import ActionHead
+
 Params = dict[str, Any]
 
 
@@ -94,7 +96,7 @@ class HistoryEncoder(nn.Module):
     """
 
     hidden_size: int
-    num_actions: int
+    action_head: ActionHead
     image: bool = False  # s_t is an image
 
     def setup(self):
@@ -109,9 +111,9 @@ class HistoryEncoder(nn.Module):
         return self.state_block(obs)
 
     def memory_input(self, prev_action: jax.Array, state_embedding: jax.Array) -> jax.Array:
-        """The GRU's projected input from a_{t−1} (−1 at an episode's first step: a zero one-hot) and
-        block(s_t)."""
-        action_embedding = self.action_block(jax.nn.one_hot(prev_action, self.num_actions))
+        """The GRU's projected input from a_{t−1} (as the action head encodes it: a one-hot, zero at an
+        episode's first step, or the action taken) and block(s_t)."""
+        action_embedding = self.action_block(self.action_head.as_input(prev_action))
         return self.gru.project(jnp.concatenate([action_embedding, state_embedding], -1))
 
     def step(self, hidden: jax.Array, memory_input: jax.Array) -> jax.Array:
@@ -119,16 +121,20 @@ class HistoryEncoder(nn.Module):
 
 
 class Head(nn.Module):
-    """A head reading its own state block and a latent: block(concat(block(s), latent)) -> linear."""
+    """A head reading its own state block and a latent: block(concat(block(s), latent)) -> linear,
+    followed by `state_independent` learned outputs (a Gaussian policy's log-std, initialised at 0)."""
 
     hidden_size: int
     outputs: int
     image: bool = False  # s_t is an image
+    state_independent: int = 0
 
     def setup(self):
         self.state_block = state_block(self.hidden_size, self.image)
         self.hidden_block = MLPBlock(self.hidden_size)
         self.output = nn.Dense(self.outputs)
+        if self.state_independent:
+            self.log_std = self.param("log_std", nn.initializers.zeros, (self.state_independent,))
 
     def __call__(self, obs: jax.Array, latent: jax.Array) -> jax.Array:
         return self.from_embedding(self.embed_state(obs), latent)
@@ -137,7 +143,11 @@ class Head(nn.Module):
         return self.state_block(obs)
 
     def from_embedding(self, state_embedding: jax.Array, latent: jax.Array) -> jax.Array:
-        return self.output(self.hidden_block(jnp.concatenate([state_embedding, latent], -1)))
+        outputs = self.output(self.hidden_block(jnp.concatenate([state_embedding, latent], -1)))
+        if not self.state_independent:
+            return outputs
+        log_std = jnp.broadcast_to(self.log_std, (*outputs.shape[:-1], self.state_independent))
+        return jnp.concatenate([outputs, log_std], -1)
 
 
 class TaskEmbedding(nn.Module):
@@ -250,7 +260,7 @@ def belief_sample_to_task(kind: str, sample: jax.Array, task_dim: int) -> jax.Ar
 class Networks:
     """The modules of every group, for one set of shapes; a method uses the groups it names."""
 
-    num_actions: int
+    action_head: ActionHead
     obs_shape: tuple[int, ...]
     task_dim: int
     belief_kind: str
@@ -266,10 +276,12 @@ class Networks:
     def modules(self) -> dict[str, nn.Module]:
         image = self.image_obs
         return {
-            "history_encoder": HistoryEncoder(self.hidden_size, self.num_actions, image),
+            "history_encoder": HistoryEncoder(self.hidden_size, self.action_head, image),
             "history_embedding": MLPBlock(self.task_embedding_size),
             "task_embedding": TaskEmbedding(self.task_embedding_size),
-            "policy_head": Head(self.hidden_size, self.num_actions, image),
+            "policy_head": Head(
+                self.hidden_size, self.action_head.mean_size, image, self.action_head.log_std_size
+            ),
             "critic": Head(self.hidden_size, 1, image),
             "belief": BeliefHead(self.belief_kind, self.task_dim),
         }
@@ -286,7 +298,7 @@ class Networks:
         obs = jnp.zeros(self.obs_shape)
         hidden = jnp.zeros(self.hidden_size)
         example_inputs = {
-            "history_encoder": (hidden, jnp.zeros((), jnp.int32), obs),
+            "history_encoder": (hidden, self.action_head.first_action(1)[0], obs),
             "history_embedding": (hidden,),
             "task_embedding": (jnp.zeros(self.task_dim),),
             "policy_head": (obs, jnp.zeros(latent_size)),
@@ -317,7 +329,8 @@ class Networks:
         return self.apply(params, "history_encoder", hidden, memory_input, method="step")
 
     def policy(self, params: Params, state_embedding: jax.Array, latent: jax.Array) -> jax.Array:
-        """Logits of φ(s, latent), from the policy head's block(s_t)."""
+        """φ(s, latent) as the action head reads it (logits, or mean and log-std), from the policy
+        head's block(s_t)."""
         return self.apply(params, "policy_head", state_embedding, latent, method="from_embedding")
 
     def value(self, params: Params, state_embedding: jax.Array, latent: jax.Array) -> jax.Array:

@@ -7,6 +7,7 @@ from typing import Any
 
 import envs_jax
 from envs_jax import TaskEnvironment
+from importjax.actions import ActionHead, action_head
 from importjax.config import Shape
 
 ALGORITHMS = ("a2c", "reinforce")
@@ -49,8 +50,9 @@ class Problem:
         return self.algorithm == "a2c"
 
     @property
-    def num_actions(self) -> int:
-        return self.env.num_actions
+    def action_head(self) -> ActionHead:
+        """Categorical for a discrete action space, Gaussian for a box."""
+        return action_head(self.env.action_space(self.env_params))
 
     @property
     def obs_shape(self) -> tuple[int, ...]:

@@ -36,7 +36,7 @@ def step_width(run: GroupRun) -> int:
     return (
         obs
         + problem.task_dim
-        + 3 * problem.num_actions
+        + 3 * (problem.action_head.mean_size + problem.action_head.log_std_size)
         + 8 * shape.hidden_size
         + 4 * shape.task_embedding_size
     )

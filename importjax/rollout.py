@@ -16,12 +16,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs_jax import TaskEnvironment
+from importjax.actions import action_head
 
 
 class StepOutput(NamedTuple):
     """What a policy returns for a batch of N environments at one step."""
 
-    logits: jax.Array  # (N, A)
+    policy_outputs: jax.Array  # (N, the action head's outputs): logits, or a Normal's mean and log-std
     value: jax.Array  # (N,)
     extras: Any = ()  # method-specific per-step outputs (e.g. z_t, embeddings)
 
@@ -74,7 +75,7 @@ class Trajectory(NamedTuple):
     alive: jax.Array  # the step belongs to the episode
     terminated: jax.Array  # the episode terminated at this step (no bootstrap)
     tasks: jax.Array  # μ_t the step was taken under
-    logits: jax.Array
+    policy_outputs: jax.Array
     values: jax.Array
     extras: Any
     bootstrap_value: jax.Array  # (N,) V at s_T for episodes still running at T (truncated)
@@ -90,17 +91,6 @@ class Trajectory(NamedTuple):
 
     def env_steps(self) -> jax.Array:
         return self.alive.sum().astype(jnp.int32)
-
-
-def sample_actions(key: jax.Array, logits: jax.Array) -> jax.Array:
-    """Sample from softmax(logits) by inverse CDF: one uniform per row.
-
-    Same distribution as `distrax.Categorical(logits).sample`, whose Gumbel trick draws one uniform
-    per action; at K = 10 arms this sampling alone was a quarter of a training step.
-    """
-    cdf = jnp.cumsum(jax.nn.softmax(logits), -1)
-    uniform = jax.random.uniform(key, (*logits.shape[:-1], 1)) * cdf[..., -1:]
-    return jnp.minimum(jnp.sum(cdf <= uniform, -1), logits.shape[-1] - 1).astype(jnp.int32)
 
 
 def batch_params(env_params: Any, num_envs: int) -> Any:
@@ -140,6 +130,7 @@ def rollout_together(
     starts = np.cumsum([0, *sizes])
     rows = list(zip(starts[:-1], starts[1:], strict=True))  # each policy's environments
     env_params = batch_params(env_params, num_envs)
+    head = action_head(env.action_space())
     key_reset, key_steps, key_final = jax.random.split(key, 3)
     obs, env_state = jax.vmap(env.reset_env)(jax.random.split(key_reset, num_envs), env_params)
 
@@ -156,16 +147,15 @@ def rollout_together(
         key_act, key_sample, key_env = jax.random.split(key, 3)
         task = jax.vmap(env.task)(env_state)
         carries, outs = act(carries, obs, prev_action, task, key_act)
-        action = sample_actions(key_sample, jnp.concatenate([out.logits for out in outs]))
+        action = head.sample(key_sample, jnp.concatenate([out.policy_outputs for out in outs]))
         next_obs, env_state, reward, terminated, _ = jax.vmap(env.step_env)(
-            jax.random.split(key_env, num_envs), env_state, action, env_params
+            jax.random.split(key_env, num_envs), env_state, head.env_action(action), env_params
         )
         record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, outs, key_act)
         return (env_state, next_obs, action, carries, alive & ~terminated), record
 
     carries = tuple(policy.initial_carry(n) for policy, n in behaviours)
-    first_action = jnp.full((num_envs,), -1, jnp.int32)
-    init = (env_state, obs, first_action, carries, jnp.ones((num_envs,), bool))
+    init = (env_state, obs, head.first_action(num_envs), carries, jnp.ones((num_envs,), bool))
     (env_state, obs, prev_action, carries, alive), records = jax.lax.scan(
         step, init, jax.random.split(key_steps, num_steps)
     )
@@ -183,7 +173,7 @@ def rollout_together(
                 alive=alive_t,
                 terminated=terminated,
                 tasks=tasks,
-                logits=out.logits,
+                policy_outputs=out.policy_outputs,
                 values=out.value,
                 extras=out.extras,
                 bootstrap_value=jnp.where(alive[a:b], final.value, 0.0),
@@ -211,4 +201,4 @@ def replay(policy: Policy, trajectory: Trajectory) -> Trajectory:
     initial = policy.initial_carry(trajectory.num_episodes)
     _, carries = jax.lax.scan(step, initial, inputs, length=trajectory.alive.shape[0])
     out = jax.vmap(policy.readout)(carries, encoded, trajectory.tasks, trajectory.act_keys)
-    return trajectory._replace(logits=out.logits, values=out.value, extras=out.extras)
+    return trajectory._replace(policy_outputs=out.policy_outputs, values=out.value, extras=out.extras)

@@ -18,7 +18,7 @@ def trajectory() -> Trajectory:
         alive=jnp.array([[True, True], [True, True], [True, False], [True, False]]),
         terminated=jnp.array([[False, False], [False, True], [False, False], [False, False]]),
         tasks=zeros,
-        logits=zeros,
+        policy_outputs=zeros,
         values=jnp.array([[10.0, 5.0], [20.0, 6.0], [30.0, 7.0], [40.0, 8.0]]),
         extras=(),
         bootstrap_value=jnp.array([50.0, 0.0]),

@@ -167,10 +167,10 @@ def test_evaluation_uses_validation_and_test_pools():
 
 
 def test_inverse_cdf_action_sampling_matches_the_softmax():
-    from importjax.rollout import sample_actions
+    from importjax.actions import Categorical
 
     logits = jnp.array([[0.0, 1.0, -1.0, 2.0], [0.0, -jnp.inf, -jnp.inf, -jnp.inf]])
-    samples = jax.vmap(sample_actions, in_axes=(0, None))(
+    samples = jax.vmap(Categorical(4).sample, in_axes=(0, None))(
         jax.random.split(jax.random.PRNGKey(0), 40000), logits
     )
     frequencies = np.stack([np.bincount(np.asarray(samples[:, i]), minlength=4) / 40000 for i in range(2)])

@@ -53,7 +53,7 @@ class Method:
         self.shape = shape
         self.replay = replay
         self.networks = Networks(
-            num_actions=problem.num_actions,
+            action_head=problem.action_head,
             obs_shape=problem.obs_shape,
             task_dim=problem.task_dim,
             belief_kind=problem.defaults.belief_kind,
@@ -131,12 +131,12 @@ class Method:
         self, params: Params, encoded: dict[str, jax.Array], latent: jax.Array, extras: Any = ()
     ) -> StepOutput:
         """φ and V on the latent; V is zero (and unused) without a critic, as in REINFORCE."""
-        logits = self.networks.policy(params, encoded["policy_head"], latent)
+        outputs = self.networks.policy(params, encoded["policy_head"], latent)
         if "critic" in encoded:
             value = self.networks.value(params, encoded["critic"], latent)
         else:
-            value = jnp.zeros(logits.shape[:-1])
-        return StepOutput(logits, value, extras)
+            value = jnp.zeros(outputs.shape[:-1])
+        return StepOutput(outputs, value, extras)
 
     def a2c(self, trajectory: Trajectory, hparams: HParams, pg_weight: jax.Array | float = 1.0) -> jax.Array:
         return policy_gradient_loss(
@@ -145,6 +145,7 @@ class Method:
             hparams.entropy_coef,
             hparams.critic_coef,
             self.problem.use_critic,
+            self.problem.action_head,
             pg_weight,
             self.shape.return_steps,
         )

@@ -25,7 +25,7 @@ class UCB(Method):
     sliding_window = False
 
     def test_policy(self, params, hparams):
-        num_arms, horizon = self.problem.num_actions, self.problem.num_steps
+        num_arms, horizon = self.problem.action_head.num_actions, self.problem.num_steps
         window = hparams.window if self.sliding_window else jnp.inf
 
         def initial_carry(n):
