@@ -13,6 +13,7 @@ from envs_jax.core import POOL_SIZE, SPLITS, TaskEnvironment, TaskOptionError
 from envs_jax.domains import Domain, DomainError
 from envs_jax.maze2d import Maze2d
 from envs_jax.maze3d import Maze3d, save_frame
+from envs_jax.pendulum import Pendulum
 
 FAMILIES: dict[str, type[TaskEnvironment]] = {
     "bandit": Bandit,
@@ -21,6 +22,7 @@ FAMILIES: dict[str, type[TaskEnvironment]] = {
     "acrobot": Acrobot,
     "maze2d": Maze2d,
     "maze3d": Maze3d,
+    "pendulum": Pendulum,
 }
 
 

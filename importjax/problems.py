@@ -30,6 +30,7 @@ FAMILY_DEFAULTS = {
     "acrobot": FamilyDefaults("Normal", "a2c", 64, 64),
     "maze2d": FamilyDefaults("Bernoulli", "reinforce", 16, 8),
     "maze3d": FamilyDefaults("Bernoulli", "reinforce", 16, 8),
+    "pendulum": FamilyDefaults("Normal", "a2c", 32, 32),  # not in the paper: acrobot's choices, smaller
 }
 
 

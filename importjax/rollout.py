@@ -147,7 +147,10 @@ def rollout_together(
         key_act, key_sample, key_env = jax.random.split(key, 3)
         task = jax.vmap(env.task)(env_state)
         carries, outs = act(carries, obs, prev_action, task, key_act)
-        action = head.sample(key_sample, jnp.concatenate([out.policy_outputs for out in outs]))
+        # A sampled action carries no gradient: the loss is a score-function (REINFORCE/A2C) estimate, and
+        # a Gaussian's reparameterised sample would otherwise leak a pathwise gradient into it.
+        outputs = jnp.concatenate([out.policy_outputs for out in outs])
+        action = jax.lax.stop_gradient(head.sample(key_sample, outputs))
         next_obs, env_state, reward, terminated, _ = jax.vmap(env.step_env)(
             jax.random.split(key_env, num_envs), env_state, head.env_action(action), env_params
         )

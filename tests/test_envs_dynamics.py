@@ -1,4 +1,4 @@
-"""Our cartpole and acrobot transitions against gymnasium's CartPole-v1 and Acrobot-v1.
+"""Our cartpole, acrobot and pendulum transitions against gymnasium's CartPole-v1, Acrobot-v1, Pendulum-v1.
 
 For each random task μ we set gymnasium's attributes to the physics μ maps to (written out again here,
 independently of envs_jax, in `set_cartpole_physics` and `set_acrobot_physics`), put gymnasium in our
@@ -19,6 +19,7 @@ import pytest
 import envs_jax
 from envs_jax.acrobot import AcrobotState
 from envs_jax.cartpole import THETA_THRESHOLD, X_THRESHOLD, CartPoleState, CartPoleTaskState
+from envs_jax.pendulum import PendulumState
 
 NUM_TASKS = 200
 ROLLOUT_TASKS = 12
@@ -266,3 +267,83 @@ def test_acrobot_rollout_matches_gymnasium(gym_acrobot):
             # Acrobot is chaotic: float32 and float64 drift apart over the rollout.
             np.testing.assert_allclose(np.asarray(obs[i, t]), gym_obs, rtol=1e-3, atol=1e-3)
             assert bool(terminated[i, t]) == gym_terminated
+
+
+# --------------------------------------------------------------------------------------------- pendulum
+def set_pendulum_physics(gym_env, mu: np.ndarray) -> None:
+    mu = mu.astype(np.float64)
+    env = gym_env.unwrapped
+    env.m = 1.0 + 0.5 * mu[0]
+    env.l = 1.0 + 0.5 * mu[1]
+    env.g = 10.0 + 5.0 * mu[2]
+
+
+def gym_pendulum_torque(mu: np.ndarray, torque: np.ndarray) -> np.ndarray:
+    """gymnasium's torque for ours under μ: μ3 > 0 inverts it."""
+    return -torque if mu[3] > 0 else torque
+
+
+@pytest.fixture(scope="module")
+def gym_pendulum():
+    env = gymnasium.make("Pendulum-v1")
+    env.reset(seed=0)
+    yield env
+    env.close()
+
+
+def our_pendulum_state(s, m, time=0):
+    return PendulumState(angle=s[0], velocity=s[1], task=m, time=time)
+
+
+def test_pendulum_single_step_matches_gymnasium(gym_pendulum):
+    env, params = envs_jax.make("pendulum", rho=0.0)
+    mu = random_tasks(20, 4)
+    rng = np.random.default_rng(21)
+    states = np.stack([rng.uniform(-4.0, 4.0, NUM_TASKS), rng.uniform(-8.0, 8.0, NUM_TASKS)], 1)
+    states = states.astype(np.float32)
+    torques = rng.uniform(-3.0, 3.0, (NUM_TASKS, 1)).astype(np.float32)  # beyond ±2: clipped
+
+    def ours(key, s, m, a):
+        obs, state, reward, terminated, info = env.step_env(key, our_pendulum_state(s, m, 3), a, params)
+        return obs, state, reward, terminated
+
+    keys = jax.random.split(jax.random.PRNGKey(2), NUM_TASKS)
+    obs, new_state, reward, terminated = jax.jit(jax.vmap(ours))(keys, states, mu, torques)
+    gym_obs, gym_state, gym_reward = [], [], []
+    for i in range(NUM_TASKS):
+        set_pendulum_physics(gym_pendulum, mu[i])
+        gym_pendulum.unwrapped.state = states[i].astype(np.float64)
+        o, r, _, _, _ = gym_pendulum.unwrapped.step(gym_pendulum_torque(mu[i], torques[i]))
+        gym_obs.append(o)
+        gym_state.append(np.asarray(gym_pendulum.unwrapped.state))
+        gym_reward.append(r)
+    np.testing.assert_allclose(np.asarray(obs), np.stack(gym_obs), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(new_state.angle), np.stack(gym_state)[:, 0], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(reward), np.array(gym_reward), rtol=1e-5, atol=1e-5)
+    assert not np.asarray(terminated).any()
+    assert (np.abs(np.stack(gym_state)[:, 1]) == 8.0).sum() >= 3  # the speed bound binds in some cases
+
+
+def test_pendulum_rollout_matches_gymnasium(gym_pendulum):
+    env, params = envs_jax.make("pendulum", rho=0.0)
+    mu = random_tasks(22, 4, ROLLOUT_TASKS)
+    rng = np.random.default_rng(23)
+    starts = np.stack([rng.uniform(-np.pi, np.pi, ROLLOUT_TASKS), rng.uniform(-1, 1, ROLLOUT_TASKS)], 1)
+    starts = starts.astype(np.float32)
+    torques = rng.uniform(-2.5, 2.5, (ROLLOUT_TASKS, ROLLOUT_STEPS, 1)).astype(np.float32)
+
+    def rollout(s, m, torques):
+        def body(state, a):
+            obs, state, reward, _, _ = env.step_env(jax.random.PRNGKey(0), state, a, params)
+            return state, (obs, reward)
+
+        return jax.lax.scan(body, our_pendulum_state(s, m), torques)[1]
+
+    obs, reward = jax.jit(jax.vmap(rollout))(starts, mu, torques)
+    for i in range(ROLLOUT_TASKS):
+        set_pendulum_physics(gym_pendulum, mu[i])
+        gym_pendulum.unwrapped.state = starts[i].astype(np.float64)
+        for t in range(ROLLOUT_STEPS):
+            gym_obs, gym_reward, *_ = gym_pendulum.unwrapped.step(gym_pendulum_torque(mu[i], torques[i, t]))
+            np.testing.assert_allclose(np.asarray(obs[i, t]), gym_obs, rtol=1e-4, atol=1e-4)
+            np.testing.assert_allclose(float(reward[i, t]), gym_reward, rtol=1e-4, atol=1e-4)

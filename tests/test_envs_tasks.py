@@ -24,7 +24,13 @@ GYMNAX_IDS = {
     "acrobot": "Acrobot-importjax",
     "maze2d": "Maze2d-importjax",
     "maze3d": "Maze3d-importjax",
+    "pendulum": "Pendulum-importjax",
 }
+
+
+def random_actions(env, key: jax.Array, num: int) -> jax.Array:
+    """`num` uniform actions of the env's action space (arms, moves or torques)."""
+    return jax.vmap(env.action_space().sample)(jax.random.split(key, num))
 
 
 @partial(jax.jit, static_argnums=(0, 2))
@@ -110,7 +116,7 @@ def rollout_fn(env, num_envs: int, num_steps: int):
         def body(carry, _):
             state, key = carry
             key, key_action, key_step = jax.random.split(key, 3)
-            actions = jax.random.randint(key_action, (num_envs,), 0, env.num_actions)
+            actions = random_actions(env, key_action, num_envs)
             _, new_state, _, terminated, truncated, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
                 jax.random.split(key_step, num_envs), state, actions, params
             )
@@ -181,7 +187,7 @@ def test_task_change_keeps_the_episode_going(family):
     still, moving = state, state
     for t in range(5):
         key = jax.random.fold_in(key_step, t)
-        action = jnp.int32(t % env.num_actions)
+        action = random_actions(env, jax.random.fold_in(key, 1), 1)[0]
         _, still, _, _, info_still = step(key, still, action, params.replace(rho=0.0))
         _, moving, _, _, info_moving = step(key, moving, action, params.replace(rho=1.0))
         assert bool(info_moving["task_changed"]) and not bool(info_still["task_changed"])
@@ -216,7 +222,7 @@ def test_bandit_never_terminates_and_truncates_at_100():
 
 
 # ------------------------------------------------------------------------------------- splits & pools
-CONTINUOUS = ["bandit", "cartpole", "cartpole-task", "acrobot"]
+CONTINUOUS = ["bandit", "cartpole", "cartpole-task", "acrobot", "pendulum"]
 
 
 def pool_tasks(env, params, pool) -> np.ndarray:
@@ -317,7 +323,7 @@ def test_cartpole_task_descriptor(num_train_tasks):
     np.testing.assert_array_equal(np.asarray(again.train_pool), train_pool)
 
 
-@pytest.mark.parametrize("family", ["cartpole", "acrobot"])
+@pytest.mark.parametrize("family", ["cartpole", "acrobot", "pendulum"])
 def test_continuous_tasks_fill_the_box(family):
     env, params = envs_jax.make(family)
     tasks = drawn_tasks(env, params, 5000, seed=9)
@@ -370,7 +376,8 @@ def test_gymnax_make_and_step_api(family):
     obs, state = env.reset(jax.random.PRNGKey(0), params)
     assert obs.shape == env.observation_space(params).shape and obs.dtype == jnp.float32
     assert env.task(state) is state.task
-    out = env.step(jax.random.PRNGKey(1), state, jnp.int32(0), params)
+    action = random_actions(env, jax.random.PRNGKey(5), 1)[0]
+    out = env.step(jax.random.PRNGKey(1), state, action, params)
     assert len(out) == 6
     obs, new_state, reward, terminated, truncated, info = out
     assert obs.shape == env.observation_space(params).shape
@@ -378,7 +385,10 @@ def test_gymnax_make_and_step_api(family):
     assert reward.dtype == jnp.float32 and terminated.dtype == truncated.dtype == jnp.bool_
     assert {"task_changed", "terminated", "truncated", "final_observation"} <= set(info)
     assert int(new_state.time) == 1
-    assert env.num_actions == env.action_space(params).n
+    space = env.action_space(params)
+    assert env.num_actions == (
+        space.n if isinstance(space, gymnax.environments.spaces.Discrete) else space.shape[0]
+    )
 
     # Truncation at T: the step that reaches T truncates and auto-resets.
     T = params.max_steps_in_episode
@@ -389,15 +399,16 @@ def test_gymnax_make_and_step_api(family):
         "acrobot": 500,
         "maze2d": 100,
         "maze3d": 100,
+        "pendulum": 200,
     }
     assert expected_T[family] == T
     obs, new_state, reward, terminated, truncated, info = env.step(
-        jax.random.PRNGKey(2), state.replace(time=T - 1), jnp.int32(0), params
+        jax.random.PRNGKey(2), state.replace(time=T - 1), action, params
     )
     assert bool(truncated) and not bool(terminated)
     assert int(new_state.time) == 0
     _, not_yet, _, _, truncated, _ = env.step(
-        jax.random.PRNGKey(2), state.replace(time=T - 2), jnp.int32(0), params
+        jax.random.PRNGKey(2), state.replace(time=T - 2), action, params
     )
     assert not bool(truncated) and int(not_yet.time) == T - 1
 
@@ -482,7 +493,7 @@ def test_step_and_step_env_share_the_dynamics(family):
     chex.assert_trees_all_close(stepped[:3], direct[:3], rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("family", ["cartpole", "acrobot"])
+@pytest.mark.parametrize("family", ["cartpole", "acrobot", "pendulum"])
 def test_task_scale_shrinks_every_split_towards_gymnasiums_physics(family):
     keys = jax.random.split(jax.random.PRNGKey(0), 64)
     for split in ("train", "val", "test"):

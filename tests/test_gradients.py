@@ -15,6 +15,8 @@ SHAPE = Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4, infor
 
 
 BANDIT = (("num_arms", 3), ("rho", 0.3), ("max_steps_in_episode", 10))
+PENDULUM = (("rho", 0.3), ("max_steps_in_episode", 10))  # a continuous problem: the Gaussian head
+PROBLEMS = {"bandit": BANDIT, "pendulum": PENDULUM}
 DEFAULTS = HParams()
 
 
@@ -64,17 +66,18 @@ ROUTING = [
 ]
 
 
+@pytest.mark.parametrize("family", PROBLEMS)
 @pytest.mark.parametrize(("name", "term", "reached", "untouched"), ROUTING)
-def test_loss_term_routing(name, term, reached, untouched):
-    norms = term_group_norms(name)[term]
-    assert set(norms) == set(METHODS[name].groups)  # A2C on the bandit: every group, the critic too
+def test_loss_term_routing(name, term, reached, untouched, family):
+    norms = term_group_norms(name, family, PROBLEMS[family])[term]
+    assert set(norms) == set(METHODS[name].groups)  # A2C: every group, the critic too
     for group in reached:
         assert norms[group] > 0, f"{name}.{term} must reach {group}"
     for group in untouched:
         assert norms[group] == 0.0, f"{name}.{term} must not reach {group}"
 
 
-@pytest.mark.parametrize("family", ["cartpole", "maze2d", "cartpole-task", "acrobot"])
+@pytest.mark.parametrize("family", ["cartpole", "maze2d", "cartpole-task", "acrobot", "pendulum"])
 def test_belief_routing_every_family(family):
     """TI's auxiliary MLE never reaches the policy head, whatever the family's belief distribution."""
     options = (
@@ -110,6 +113,8 @@ MAZE3D_TINY = (("width", 8), ("height", 6), ("max_steps_in_episode", 12), ("rho"
         ("ts", "bandit", BANDIT),
         ("ti", "cartpole", (("rho", 0.1),)),
         ("rnn", "acrobot", (("rho", 0.1), ("max_steps_in_episode", 30))),
+        ("import", "pendulum", PENDULUM),
+        ("ts", "pendulum", PENDULUM),
         ("import", "maze2d", (("max_steps_in_episode", 20),)),
         ("import", "maze3d", MAZE3D_TINY),
         ("ts", "maze3d", MAZE3D_TINY),
@@ -199,3 +204,18 @@ def test_beta_belief_samples_the_beta_distribution():
     np.testing.assert_allclose(samples.mean(0), mean, atol=3e-3)
     np.testing.assert_allclose(samples.var(0), variance, rtol=3e-2)
     assert samples.min() >= 0 and samples.max() <= 1
+
+
+@functools.cache
+def log_std_gradients(name: str) -> dict[str, float]:
+    """Per loss term of `name` on the pendulum, the L1 norm of its gradient in the policy's log-std."""
+    method = METHODS[name](make_problem("pendulum", dict(PENDULUM)), SHAPE)
+    params = method.init(jax.random.PRNGKey(0))
+    jacobian = jax.jit(jax.jacrev(lambda p: method.loss_terms(p, DEFAULTS, jax.random.PRNGKey(3))[0]))(params)
+    return {term: float(jnp.abs(g["policy_head"]["params"]["log_std"]).sum()) for term, g in jacobian.items()}
+
+
+def test_the_gaussian_log_std_is_trained_by_the_policy_gradients_only():
+    import_terms, ti_terms = log_std_gradients("import"), log_std_gradients("ti")
+    assert import_terms[HISTORY_PG] > 0 and import_terms[INFORMED_PG] > 0
+    assert import_terms[DISTANCE] == 0.0 and ti_terms[BELIEF] == 0.0
