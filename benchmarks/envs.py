@@ -25,7 +25,7 @@ import envs_jax
 
 def build_rollout(env, params, num_envs: int, num_steps: int):
     """A jitted function key -> summed reward, episode ends and observations of a random rollout."""
-    num_actions = env.num_actions
+    space = env.action_space(params)
     reset = jax.vmap(env.reset, in_axes=(0, None))
     step = jax.vmap(env.step, in_axes=(0, 0, 0, None))
 
@@ -36,7 +36,7 @@ def build_rollout(env, params, num_envs: int, num_steps: int):
         def body(carry, _):
             state, key = carry
             key, key_action, key_step = jax.random.split(key, 3)
-            actions = jax.random.randint(key_action, (num_envs,), 0, num_actions)
+            actions = jax.vmap(space.sample)(jax.random.split(key_action, num_envs))  # arms, moves, torques
             obs, state, reward, terminated, truncated, _ = step(
                 jax.random.split(key_step, num_envs), state, actions, params
             )

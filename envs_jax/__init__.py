@@ -11,6 +11,7 @@ from envs_jax.bandit import Bandit
 from envs_jax.cartpole import CartPole, CartPoleTask
 from envs_jax.core import POOL_SIZE, SPLITS, TaskEnvironment, TaskOptionError
 from envs_jax.domains import Domain, DomainError
+from envs_jax.halfcheetah_vel import HalfCheetahVel
 from envs_jax.maze2d import Maze2d
 from envs_jax.maze3d import Maze3d, save_frame
 from envs_jax.pendulum import Pendulum
@@ -23,6 +24,7 @@ FAMILIES: dict[str, type[TaskEnvironment]] = {
     "maze2d": Maze2d,
     "maze3d": Maze3d,
     "pendulum": Pendulum,
+    "halfcheetah-vel": HalfCheetahVel,
 }
 
 

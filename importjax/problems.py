@@ -31,6 +31,7 @@ FAMILY_DEFAULTS = {
     "maze2d": FamilyDefaults("Bernoulli", "reinforce", 16, 8),
     "maze3d": FamilyDefaults("Bernoulli", "reinforce", 16, 8),
     "pendulum": FamilyDefaults("Normal", "a2c", 32, 32),  # not in the paper: acrobot's choices, smaller
+    "halfcheetah-vel": FamilyDefaults("Normal", "a2c", 64, 64),  # not in the paper: acrobot's choices
 }
 
 

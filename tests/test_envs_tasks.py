@@ -25,6 +25,7 @@ GYMNAX_IDS = {
     "maze2d": "Maze2d-importjax",
     "maze3d": "Maze3d-importjax",
     "pendulum": "Pendulum-importjax",
+    "halfcheetah-vel": "HalfCheetahVel-importjax",
 }
 
 
@@ -400,6 +401,7 @@ def test_gymnax_make_and_step_api(family):
         "maze2d": 100,
         "maze3d": 100,
         "pendulum": 200,
+        "halfcheetah-vel": 200,
     }
     assert expected_T[family] == T
     obs, new_state, reward, terminated, truncated, info = env.step(
