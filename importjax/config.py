@@ -22,6 +22,7 @@ class HParams:
     gamma: float = 0.95
     ucb_c: float = 1.0
     window: float = 25.0
+    reward_scale: float = 1.0  # rewards × this in the loss only (returns, critic); evaluation is unscaled
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +53,7 @@ GRID_DOMAINS: dict[str, Domain] = {
     "gamma": real(0.0, 1.0, low_open=True),
     "ucb_c": real(0.0),
     "window": integer(1),  # steps
+    "reward_scale": real(0.0, low_open=True),
     "hidden_size": integer(1, 4096),
     "task_embedding_size": integer(1, 4096),
     "episodes_per_update": integer(1, 65_536),
@@ -64,7 +66,7 @@ SHAPE_KEYS = tuple(f.name for f in dataclasses.fields(Shape))
 GRID_KEYS = VALUE_KEYS + SHAPE_KEYS
 INTEGER_SHAPE_KEYS = ("hidden_size", "task_embedding_size", "episodes_per_update", "return_steps")
 # Keys a configuration shows (in summary.json and curves.csv) only when the grid names them.
-OPTIONAL_KEYS = ("return_steps",)
+OPTIONAL_KEYS = ("return_steps", "reward_scale")
 
 
 def split_config(config: dict[str, Any]) -> tuple[dict[str, Any], Shape]:

@@ -50,13 +50,16 @@ def policy_gradient_loss(
     entropy_coef: jax.Array,
     critic_coef: jax.Array,
     use_critic: bool,
+    reward_scale: jax.Array | float,
     action_head: ActionHead,
     pg_weight: jax.Array | float = 1.0,
     return_steps: int = 0,
 ) -> jax.Array:
     """A2C (advantage = return − V, entropy bonus, critic loss) or REINFORCE (no critic).
 
-    Returns are Monte-Carlo (`return_steps` 0), or L-step (`l_step_returns`) under A2C."""
+    Returns are Monte-Carlo (`return_steps` 0), or L-step (`l_step_returns`) under A2C, of the rewards
+    × `reward_scale` (the critic learns values in those units)."""
+    trajectory = trajectory._replace(rewards=trajectory.rewards * reward_scale)
     if return_steps and use_critic:
         returns = l_step_returns(trajectory, gamma, return_steps)
     else:

@@ -34,7 +34,7 @@ class Method:
     label: ClassVar[str]  # its row in tables and its line in plots
     groups: ClassVar[tuple[str, ...]]  # parameter groups it trains (the critic only under A2C)
     # Grid keys that change this method's behaviour (others are ignored in its grid).
-    value_keys: ClassVar[tuple[str, ...]] = ("lr", "entropy_coef", "critic_coef", "gamma")
+    value_keys: ClassVar[tuple[str, ...]] = ("lr", "entropy_coef", "critic_coef", "gamma", "reward_scale")
     shape_keys: ClassVar[tuple[str, ...]] = ("hidden_size", "episodes_per_update", "return_steps")
     # Values this method always uses, whatever the grid says (IMPORT(β=0) fixes β).
     fixed_values: ClassVar[dict[str, float]] = {}
@@ -145,6 +145,7 @@ class Method:
             hparams.entropy_coef,
             hparams.critic_coef,
             self.problem.use_critic,
+            hparams.reward_scale,
             self.problem.action_head,
             pg_weight,
             self.shape.return_steps,
