@@ -3,7 +3,8 @@
 import jax.numpy as jnp
 import numpy as np
 
-from importjax.losses import discounted_returns, l_step_returns
+from importjax.actions import Categorical
+from importjax.losses import discounted_returns, l_step_returns, policy_gradient_loss
 from importjax.rollout import Trajectory
 
 
@@ -37,3 +38,34 @@ def test_returns_longer_than_the_episode_are_monte_carlo():
     np.testing.assert_allclose(
         l_step_returns(trajectory(), 0.5, 10), discounted_returns(trajectory(), 0.5), rtol=1e-6
     )
+
+
+def test_reward_scale_multiplies_the_returns_the_loss_sees():
+    scored = trajectory()._replace(
+        policy_outputs=jnp.tile(jnp.array([0.0, 1.0, -1.0]), (4, 2, 1)), actions=jnp.ones((4, 2), jnp.int32)
+    )
+
+    def loss(scale, use_critic, trajectory=scored):
+        return policy_gradient_loss(trajectory, 0.5, 0.0, 1.0, use_critic, scale, Categorical(3))
+
+    # REINFORCE (no critic, so no bootstrap): the loss is linear in the returns. A2C: the returns are
+    # those of the scaled rewards, bootstrapped with the critic's values, which are in scaled units.
+    unbootstrapped = scored._replace(bootstrap_value=jnp.zeros(2))
+    np.testing.assert_allclose(
+        loss(0.1, False, unbootstrapped), 0.1 * loss(1.0, False, unbootstrapped), rtol=1e-6
+    )
+    doubled = scored._replace(rewards=2 * scored.rewards)
+    direct = policy_gradient_loss(doubled, 0.5, 0.0, 1.0, True, 1.0, Categorical(3))
+    np.testing.assert_allclose(loss(2.0, True), direct, rtol=1e-6)
+
+
+def test_reward_scale_is_a_grid_key_shown_only_when_named():
+    from importjax.methods import METHODS
+    from importjax.plan import method_configs
+    from importjax.problems import make_problem
+
+    problem = make_problem("pendulum")
+    assert "reward_scale" not in method_configs(METHODS["informed"], problem, {})[0].shown
+    configs = method_configs(METHODS["informed"], problem, {"reward_scale": [0.1, 1.0]})
+    assert [c.shown["reward_scale"] for c in configs] == [0.1, 1.0]
+    assert [c.values["reward_scale"] for c in configs] == [0.1, 1.0]
