@@ -120,6 +120,23 @@ MAZE_GRID = {**PAPER_GRID, "hidden_size": [16, 32], "task_embedding_size": [4, 8
 # with λ_h = 1e-2.
 MAZE_QUICK_GRID = {**QUICK_GRID, "entropy_coef": [1e-3]}
 
+# Beyond the paper: Pendulum with a Gaussian head. Its returns (−100…−1600 per episode of 200 steps)
+# need reward_scale 0.1 for the critic to keep up; M = 16, λ_c = 0.5 and no entropy bonus: the informed
+# oracle on Pendulum-v1's own physics reaches −158.5 in 2·10⁶ steps (experiments/results/sanity/).
+PENDULUM_QUICK_GRID = {
+    "lr": [3e-3],
+    "episodes_per_update": [16],
+    "entropy_coef": [0.0],
+    "critic_coef": [0.5],
+    "reward_scale": [0.1],
+}
+PENDULUM_GRID = {
+    **PENDULUM_QUICK_GRID,
+    "lr": [1e-3, 3e-3],
+    "entropy_coef": [0.0, 1e-3],
+    "beta": [1e-1, 1e-2],
+}
+
 PRESETS = {
     p.name: p
     for p in (
@@ -187,6 +204,16 @@ PRESETS = {
             )
             for maze in ("maze2d", "maze3d")
             for s in ("A", "B")
+        ),
+        Preset(
+            "pendulum",
+            "Beyond the paper: Pendulum, physics as mu (Gaussian actions, T = 200)",
+            tuple(Setting(f"rho={rho}", "pendulum", {"rho": rho}) for rho in (0.0, 0.05)),
+            ("ts", "rnn", "ti", "import-b0", "import", "informed"),
+            paper_env_steps=10_000_000,
+            quick_env_steps=2_000_000,
+            grid=PENDULUM_GRID,
+            quick_grid=PENDULUM_QUICK_GRID,
         ),
     )
 }
