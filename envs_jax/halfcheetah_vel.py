@@ -3,11 +3,12 @@
 The task μ ∈ [-1, 1] sets the target forward velocity v* = 1.5 + 1.5μ ∈ [0, 3] m/s (varibad's
 HalfCheetahVel range); it is resampled at every step with probability ρ (train: fresh uniform draws;
 val/test: the fixed pools). The reward is −|v_x − v*| − 0.1·|a|², where v_x and the control cost are
-brax's own (`x_velocity`, `reward_ctrl`), as in varibad. The physics, reset noise and observation
-(17 values, the x position excluded) are brax's `halfcheetah` environment, run through its
-`positional` pipeline by default (`backend`: positional, generalized or spring); the target is not
-observed. Episodes never terminate and are truncated at T = 200. Needs brax (`pip install -e
-'.[brax]'`).
+brax's own (`x_velocity`, `reward_ctrl`), as in varibad. The physics, reset noise and observation (17
+values, the x position excluded) are brax's `halfcheetah` environment, run through its `spring` pipeline
+by default (`backend`: spring, positional or generalized; spring and positional share brax's 16 substeps
+of 3.125 ms and gears, and spring ran 4× faster here: 11.8 k against 2.8 k env steps/s, 128 envs, random
+actions); the target is not observed. Episodes never terminate and are truncated at T = 200. Needs brax
+(`pip install -e '.[brax]'`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from envs_jax import core
 from envs_jax.domains import choice
 
 TASK_DIM = 1
-BACKENDS = ("positional", "generalized", "spring")
+BACKENDS = ("spring", "positional", "generalized")
 
 
 @struct.dataclass
@@ -67,7 +68,7 @@ class HalfCheetahVel(core.BoxTaskEnvironment):
     init_uniforms = 2  # bits of a key for brax's own reset noise
     transition_uniforms = 0
 
-    def __init__(self, backend: str = "positional", **param_options):
+    def __init__(self, backend: str = "spring", **param_options):
         self.backend = self.checked_option("backend", backend)
         self.brax_env = _brax_envs().get_environment("halfcheetah", backend=self.backend)
         reset = jax.eval_shape(self.brax_env.reset, jax.random.PRNGKey(0))  # brax's sizes reset eagerly

@@ -290,8 +290,8 @@ def reproduce(
     preset: Annotated[str, tyro.conf.Positional, tyro.conf.arg(help=f"one of {', '.join(PRESETS)}.")],
     budget: str = "quick",
     seeds: int = 3,
-    eval_episodes: int = 100,
-    eval_every: int = 10,
+    eval_episodes: int | None = None,
+    eval_every: int | None = None,
     out: Path | None = None,
     resume: bool = False,
     checkpoint_every: int = 1,
@@ -306,8 +306,10 @@ def reproduce(
         budget: quick (minutes on 2 cores, one configuration), paper (the paper's budget and grid),
             or a number of env steps (with the quick grid).
         seeds: seeds per configuration (the paper used 3).
-        eval_episodes: validation and test episodes per evaluation.
-        eval_every: model updates between evaluations (the paper's appendix C: 10).
+        eval_episodes: validation and test episodes per evaluation (default: the preset's, the paper's
+            100 for its tables).
+        eval_every: model updates between evaluations (default: the preset's, the paper's 10 (its
+            appendix C) for its tables).
         out: output directory (default runs/PRESET-BUDGET).
         resume: continue an interrupted reproduction in --out.
         checkpoint_every: chunks between checkpoints.
@@ -319,7 +321,8 @@ def reproduce(
     out = out or Path("runs") / f"{preset}-{budget}"
     started = time.perf_counter()
     driver = _driver(checkpoint_every, quiet, tensorboard)
-    check_positive_int("--eval-every", eval_every)
+    if eval_every is not None:
+        check_positive_int("--eval-every", eval_every)
     table = run_reproduction(preset, budget, seeds, eval_episodes, out, resume, driver, eval_every)
     if primary():
         print(table)

@@ -43,6 +43,8 @@ class Preset:
     grid: dict[str, list[float]]  # the paper's grid for this table
     quick_grid: dict[str, list[float]] = dataclasses.field(default_factory=lambda: QUICK_GRID)
     algorithm: str = "a2c"  # the paper's: A2C, REINFORCE for the mazes
+    eval_episodes: int = 100  # validation and test episodes per evaluation (the paper's 100)
+    eval_every: int = PAPER_EVAL_EVERY  # model updates between evaluations
 
     def budget(self, budget: str | int) -> tuple[int, dict[str, list[float]]]:
         """(total env steps, grid) for `quick`, `paper`, or an env-step count (with the quick grid)."""
@@ -57,11 +59,12 @@ class Preset:
         setting: Setting,
         budget: str | int,
         seeds: int = 3,
-        eval_episodes: int = 100,
+        eval_episodes: int | None = None,
         eval_every: int | None = PAPER_EVAL_EVERY,
     ) -> SweepSpec:
         """The sweep of one setting at `budget`, evaluated every `eval_every` updates (the paper's 10;
-        None: about 40 evaluations per run, as before this default)."""
+        None: about 40 evaluations per run, as before this default) on `eval_episodes` validation and
+        test episodes (None: the preset's)."""
         total_env_steps, grid = self.budget(budget)
         return SweepSpec(
             env=setting.env,
@@ -71,7 +74,7 @@ class Preset:
             total_env_steps=total_env_steps,
             grid=grid,
             eval_every=eval_every,
-            eval_episodes=eval_episodes,
+            eval_episodes=self.eval_episodes if eval_episodes is None else eval_episodes,
             algorithm=self.algorithm,
         )
 
@@ -136,6 +139,12 @@ PENDULUM_GRID = {
     "entropy_coef": [0.0, 1e-3],
     "beta": [1e-1, 1e-2],
 }
+
+# Beyond the paper: brax's HalfCheetah with a target velocity as μ. Pendulum's settings but M = 4 (the
+# informed oracle at a fixed target of 1.5 m/s, 1e6 steps, 3 seeds: TODO); 16 evaluation episodes every
+# 40 updates (a fifth of the training steps), as brax's physics makes an episode about 1000× dearer.
+HALFCHEETAH_QUICK_GRID = {**PENDULUM_QUICK_GRID, "episodes_per_update": [4]}
+HALFCHEETAH_GRID = {**PENDULUM_GRID, "episodes_per_update": [4]}
 
 PRESETS = {
     p.name: p
@@ -214,6 +223,18 @@ PRESETS = {
             quick_env_steps=2_000_000,
             grid=PENDULUM_GRID,
             quick_grid=PENDULUM_QUICK_GRID,
+        ),
+        Preset(
+            "halfcheetah-vel",
+            "Beyond the paper: HalfCheetahVel, target velocity as mu (brax, Gaussian actions, T = 200)",
+            tuple(Setting(f"rho={rho}", "halfcheetah-vel", {"rho": rho}) for rho in (0.0, 0.05)),
+            ("ts", "rnn", "ti", "import", "informed"),
+            paper_env_steps=10_000_000,
+            quick_env_steps=1_000_000,
+            grid=HALFCHEETAH_GRID,
+            quick_grid=HALFCHEETAH_QUICK_GRID,
+            eval_episodes=16,
+            eval_every=40,
         ),
     )
 }

@@ -9,7 +9,7 @@ from pathlib import Path
 import jax
 
 from importjax.distributed import primary
-from importjax.presets import PAPER_EVAL_EVERY, PRESETS, Preset
+from importjax.presets import PRESETS, Preset
 from importjax.report import table_markdown, write_atomic
 from importjax.runs import (
     group_context,
@@ -44,11 +44,11 @@ def reproduce(
     preset: str,
     budget: str,
     seeds: int,
-    eval_episodes: int,
+    eval_episodes: int | None,
     out: Path,
     resume: bool,
     run_setting: RunSetting | None = None,
-    eval_every: int = PAPER_EVAL_EVERY,
+    eval_every: int | None = None,
 ) -> str:
     """Run every setting of `preset` not finished yet in `out`, then write and return its table.md.
 
@@ -56,6 +56,8 @@ def reproduce(
     (default: `run_sweep` with checkpoints after every chunk).
     """
     spec = check_preset(preset, budget)
+    eval_episodes = spec.eval_episodes if eval_episodes is None else eval_episodes
+    eval_every = spec.eval_every if eval_every is None else eval_every
     config = {"command": "reproduce", "preset": preset, "budget": budget, "seeds": seeds}
     config["eval_episodes"] = eval_episodes
     config["eval_every"] = eval_every

@@ -204,3 +204,11 @@ def test_quick_budgets_use_the_papers_batch_size_and_the_mazes_a_small_entropy_b
         50000,
         {**PRESETS["table3"].budget("quick")[1], "entropy_coef": [1e-3]},
     )
+
+
+def test_a_preset_sets_its_evaluation_size_unless_the_command_does():
+    paper, brax = PRESETS["table3"], PRESETS["halfcheetah-vel"]
+    assert paper.spec(paper.settings[0], "quick").eval_episodes == 100  # the paper's
+    assert brax.spec(brax.settings[1], "quick").eval_episodes == 16
+    assert brax.spec(brax.settings[1], "quick", eval_episodes=40).eval_episodes == 40
+    assert brax.spec(brax.settings[1], "quick").env_options == {"rho": 0.05}
