@@ -140,10 +140,11 @@ PENDULUM_GRID = {
     "beta": [1e-1, 1e-2],
 }
 
-# Beyond the paper: brax's HalfCheetah with a target velocity as μ. Pendulum's settings but M = 4 (the
-# informed oracle at a fixed target of 1.5 m/s, 1e6 steps, 3 seeds: TODO); 16 evaluation episodes every
-# 40 updates (a fifth of the training steps), as brax's physics makes an episode about 1000× dearer.
-HALFCHEETAH_QUICK_GRID = {**PENDULUM_QUICK_GRID, "episodes_per_update": [4]}
+# Beyond the paper: brax's HalfCheetah with a target velocity as μ. Pendulum's settings with M = 4 and
+# η = 1e-3: the informed oracle at a fixed target of 1.5 m/s (ρ = 0, 1e6 steps, 2 seeds) reaches −218
+# from −340 (η = 3e-3: −228; M = 16, η = 3e-3, 3 seeds: −247). 16 evaluation episodes every 40 updates
+# (a fifth of the training steps), as brax's physics makes an episode about 1000× dearer.
+HALFCHEETAH_QUICK_GRID = {**PENDULUM_QUICK_GRID, "lr": [1e-3], "episodes_per_update": [4]}
 HALFCHEETAH_GRID = {**PENDULUM_GRID, "episodes_per_update": [4]}
 
 PRESETS = {
