@@ -34,6 +34,7 @@ SCENARIOS = {
     "bandit": ("bandit", {"num_arms": 10}, "import", 32),
     "cartpole": ("cartpole", {"rho": 0.05}, "import", 16),
     "acrobot": ("acrobot", {"rho": 0.05}, "import", 64),
+    "maze3d": ("maze3d", {"scenario": "A"}, "import", 32),
 }
 
 
