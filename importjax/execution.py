@@ -33,9 +33,6 @@ TARGET_EVALS = 40  # evaluations over a run when the spec sets no interval
 class ExecutionPolicy:
     """How a sweep's programs run on a backend."""
 
-    # Image observations: step the updates from Python, one compiled update at a time. XLA's CPU
-    # backend runs convolution gradients inside a loop about 20× slower than outside one.
-    stepwise_image_updates: bool = False
     # Initialise runs one at a time: on a 2-core CPU the vmapped init of 8 or more runs wedged XLA's
     # client (every thread in futex_wait, forever) about half the time; init is cheap either way.
     init_one_at_a_time: bool = False
@@ -52,7 +49,6 @@ class ExecutionPolicy:
         if (backend or jax.default_backend()) == "cpu":
             cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
             return cls(
-                stepwise_image_updates=True,
                 init_one_at_a_time=True,
                 concurrent_groups=cores or 1,
                 watch_for_stalls=True,
@@ -193,11 +189,6 @@ class GroupRun:
         )
         self.host_hparams = jax.tree.map(np.asarray, self.hparams)
         self.hparams = shard_runs(self.hparams)
-        self.stepwise = self.policy.stepwise_image_updates and self.trainer.method.networks.image_obs
-        if self.stepwise:
-            self._training = jax.jit(jax.vmap(self.trainer.training))
-            self._update = jax.jit(self._vmapped("update"))
-            self._evaluation = jax.jit(self._vmapped("evaluation", 0))
 
     def _vmapped(self, name: str, *extra_axes: int | None) -> Callable:
         """Trainer.`name` vmapped over runs, with the env params as an argument, not constants:
@@ -250,15 +241,7 @@ class GroupRun:
     def step(self) -> None:
         """One chunk: `evals_per_chunk` evaluation periods (their records in `latest` until `collect`)."""
         started = time.perf_counter()
-        if self.stepwise:
-            valid = self._training(self.state)
-            for _ in range(self.trainer.eval_every):
-                self.state = self._update(self.state, self.hparams, self.env_params)
-            self.state, record = self._evaluation(self.state, self.hparams, self.env_params, valid)
-            record = jax.tree.map(lambda x: x[:, None], record)  # one evaluation: (runs, 1)
-        else:
-            self.state, record = self._chunk(self.state, self.hparams, self.env_params, self.evals_per_chunk)
-        self.latest = record
+        self.state, self.latest = self._chunk(self.state, self.hparams, self.env_params, self.evals_per_chunk)
         jax.block_until_ready(self.state)
         self.busy_seconds += time.perf_counter() - started
 
@@ -288,6 +271,6 @@ def build_group_runs(
             )
             trainer = Trainer(method, spec.total_env_steps, every, spec.eval_episodes)
             values = [v for v in group.values for _ in range(spec.seeds)]
-            chunk = spec.evals_per_chunk if cls.learns and not method.networks.image_obs else 1
+            chunk = spec.evals_per_chunk if cls.learns else 1
             runs[name].append(GroupRun(group, trainer, stack_hparams(values), spec.seeds, chunk, policy))
     return runs

@@ -1,0 +1,75 @@
+"""Env steps per second of `Sweep` itself, as `importjax sweep` runs it: its chunks timed after the first.
+
+    python benchmarks/sweep_chunks.py --env maze3d --env-option scenario=A --method import --seeds 3
+        [--episodes-per-update 4] [--eval-every 10] [--eval-episodes 100] [--chunks 2]
+
+One group (one method, one configuration, `--seeds` vmapped runs) under the backend's execution policy.
+The first chunk (compile included) is timed apart from the next `--chunks`. Prints one JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from importjax.execution import configure_cpu_runtime
+from importjax.spec import SweepSpec
+from importjax.sweeps import Sweep
+
+
+def option(text: str) -> tuple[str, object]:
+    name, _, value = text.partition("=")
+    try:
+        return name, int(value)
+    except ValueError:
+        try:
+            return name, float(value)
+        except ValueError:
+            return name, value
+
+
+def env_steps(sweep: Sweep) -> int:
+    return sum(int(run.progress.env_steps.sum()) for _, run in sweep.group_runs)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="maze3d")
+    parser.add_argument("--env-option", nargs="*", type=option, default=[], metavar="NAME=VALUE")
+    parser.add_argument("--method", default="import")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--episodes-per-update", type=int, default=4)
+    parser.add_argument("--eval-every", type=int, default=10)
+    parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument("--chunks", type=int, default=2)
+    args = parser.parse_args()
+    configure_cpu_runtime()
+    spec = SweepSpec(
+        env=args.env,
+        env_options=dict(args.env_option),
+        methods=(args.method,),
+        seeds=args.seeds,
+        total_env_steps=10**9,
+        grid={"episodes_per_update": [args.episodes_per_update]},
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+    )
+    sweep = Sweep.create(spec)
+    sweep.start()
+    started = time.perf_counter()
+    sweep.step()
+    first = time.perf_counter() - started
+    steps_before = env_steps(sweep)
+    started = time.perf_counter()
+    for _ in range(args.chunks):
+        sweep.step()
+    seconds = time.perf_counter() - started
+    steps = env_steps(sweep) - steps_before
+    row = {"env": args.env, "env_options": spec.env_options, "method": args.method, "runs": args.seeds}
+    row.update(first_chunk_s=round(first, 1), timed_s=round(seconds, 1), env_steps=steps)
+    print(json.dumps({**row, "env_steps_per_s": round(steps / seconds)}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
