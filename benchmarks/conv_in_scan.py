@@ -20,17 +20,6 @@ import jax
 from importjax.networks import PixelEncoder
 
 
-class XlaConvEncoder(PixelEncoder):
-    """PixelEncoder with XLA's convolution, `lax.conv_general_dilated` (same parameters)."""
-
-    @nn.compact
-    def __call__(self, image: jax.Array) -> jax.Array:
-        x = image
-        for kernel in (5, 5, 4):
-            x = nn.leaky_relu(nn.Conv(32, (kernel, kernel), 2, "SAME")(x))
-        return nn.tanh(nn.Dense(self.features)(x.reshape((x.shape[0], -1))))
-
-
 def timed(function, *args) -> float:
     jax.block_until_ready(function(*args))  # compile and warm up
     started = time.perf_counter()
@@ -68,7 +57,10 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=5)
     args = parser.parse_args()
     frames = jax.random.uniform(jax.random.PRNGKey(0), (args.frames, 24, 32, 4))
-    variants = (("lax.conv_general_dilated", XlaConvEncoder(64)), ("conv_as_patches", PixelEncoder(64)))
+    variants = (
+        ("lax.conv_general_dilated", PixelEncoder(64, jax.lax.conv_general_dilated)),
+        ("conv_as_patches", PixelEncoder(64)),
+    )
     for name, encoder in variants:
         print(json.dumps(measure(name, encoder, frames, args.updates)), flush=True)
 

@@ -13,6 +13,7 @@ Groups (the names gradient-routing contracts speak of):
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import distrax
@@ -80,17 +81,18 @@ def conv_as_patches(
 class PixelEncoder(nn.Module):
     """The image block of appendix B.2: three convolutions (32 channels, kernels 5, 5, 4, stride 2,
     LeakyReLU), flattened, then linear to `features` and tanh. Reads (..., height, width, channels).
-    The convolutions are flax's `Conv` (its parameters and initialisation) computed by
-    `conv_as_patches`."""
+    The convolutions are flax's `Conv` (its parameters and initialisation) computed by `convolution`:
+    `conv_as_patches`, or `lax.conv_general_dilated` to compare with XLA's own."""
 
     features: int
+    convolution: Callable[..., jax.Array] = conv_as_patches
 
     @nn.compact
     def __call__(self, image: jax.Array) -> jax.Array:
         batch_shape = image.shape[:-3]
         x = image.reshape((-1, *image.shape[-3:]))
         for kernel in (5, 5, 4):
-            conv = nn.Conv(32, (kernel, kernel), 2, "SAME", conv_general_dilated=conv_as_patches)
+            conv = nn.Conv(32, (kernel, kernel), 2, "SAME", conv_general_dilated=self.convolution)
             x = nn.leaky_relu(conv(x))
         x = x.reshape((*batch_shape, -1))
         return jnp.tanh(nn.Dense(self.features)(x))
