@@ -13,20 +13,10 @@ import argparse
 import json
 import time
 
+from importjax.cli import parse_options
 from importjax.execution import configure_cpu_runtime
 from importjax.spec import SweepSpec
 from importjax.sweeps import Sweep
-
-
-def option(text: str) -> tuple[str, object]:
-    name, _, value = text.partition("=")
-    try:
-        return name, int(value)
-    except ValueError:
-        try:
-            return name, float(value)
-        except ValueError:
-            return name, value
 
 
 def env_steps(sweep: Sweep) -> int:
@@ -36,7 +26,7 @@ def env_steps(sweep: Sweep) -> int:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="maze3d")
-    parser.add_argument("--env-option", nargs="*", type=option, default=[], metavar="NAME=VALUE")
+    parser.add_argument("--env-option", nargs="*", default=[], metavar="NAME=VALUE")
     parser.add_argument("--method", default="import")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--episodes-per-update", type=int, default=4)
@@ -47,7 +37,7 @@ def main() -> None:
     configure_cpu_runtime()
     spec = SweepSpec(
         env=args.env,
-        env_options=dict(args.env_option),
+        env_options=parse_options(tuple(args.env_option), "--env-option"),
         methods=(args.method,),
         seeds=args.seeds,
         total_env_steps=10**9,
