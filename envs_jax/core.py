@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Mapping
 from functools import partial
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import jax
 import jax.extend.random
@@ -27,6 +27,17 @@ POOL_SIZE = 100
 POOL_SEEDS = {VAL: 1_000_003, TEST: 2_000_003}
 
 TaskFields = dict[str, jax.Array]
+
+
+class ObservationTable(NamedTuple):
+    """Every observation an environment can emit, and a twin of it that emits row indices instead.
+
+    `indexed_env` has the same dynamics, rewards and tasks; its observation at a state is the row of
+    `observations` that the original emits there, so `observations[indexed obs] == obs`.
+    """
+
+    indexed_env: Any  # a TaskEnvironment
+    observations: jax.Array  # (rows, *observation shape)
 
 
 class TaskOptionError(DomainError):
@@ -110,6 +121,10 @@ class TaskEnvironment(environment.Environment):
     def transition_from_uniforms(self, uniforms: jax.Array, state: Any, action: jax.Array, params: Any):
         """Family dynamics under the current task: returns (state, reward, terminated)."""
         raise NotImplementedError
+
+    def observation_table(self) -> ObservationTable | None:
+        """All the family's observations, where they are few and costly to encode (images); else None."""
+        return None
 
     # --- shared mechanics ---------------------------------------------------------------
     @property

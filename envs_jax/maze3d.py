@@ -21,8 +21,12 @@ import jax.numpy as jnp
 import numpy as np
 from gymnax.environments import spaces
 
+from envs_jax.core import ObservationTable
 from envs_jax.domains import integer, real
 from envs_jax.maze2d import GOAL_1, GOAL_2, HALF_WIDTH, HEADING_STEPS, MazeState, MazeWorld
+
+SIDE = 2 * HALF_WIDTH + 1  # cells per row
+PLAIN_FRAMES = SIDE * SIDE * 4  # (cell, heading) with the sign channel at 0
 
 ROOM_HALF_SIZE = HALF_WIDTH + 0.5  # walls enclose the 13 × 13 cells
 WALL_HEIGHT = 1.0
@@ -91,7 +95,12 @@ def render(
 
 
 class Maze3d(MazeWorld):
-    """Observation (height, width, 4): the first-person RGB view and the sign channel."""
+    """Observation (height, width, 4): the first-person RGB view and the sign channel.
+
+    A frame is a function of the cell, the heading and the sign value alone: `observation_table` lists
+    the 13 · 13 · 4 frames with the sign channel at 0 and the sign cell's 4 · 2 frames showing μ = ±1,
+    so an evaluation can encode those once instead of every frame of every episode.
+    """
 
     gymnax_id = "Maze3d-importjax"
     option_domains = {
@@ -115,6 +124,13 @@ class Maze3d(MazeWorld):
         self.width, self.height = width, height
         self.field_of_view = math.radians(fov)
         self.box_centres = jnp.array([GOAL_1, GOAL_2, tuple(self.sign.tolist())], jnp.float32)
+        self._options = {
+            "scenario": scenario,
+            "width": width,
+            "height": height,
+            "field_of_view_degrees": fov,
+            **param_options,
+        }
 
     def render(self, state: MazeState) -> jax.Array:
         """The RGB view (height, width, 3) of `state`, in [0, 1]."""
@@ -128,6 +144,45 @@ class Maze3d(MazeWorld):
 
     def observation_space(self, params=None):
         return spaces.Box(-1.0, 1.0, (self.height, self.width, 4), jnp.float32)
+
+    def frame_index(self, state: MazeState) -> jax.Array:
+        """The row of `observation_table().observations` that is the observation at `state`."""
+        x, y = state.position[0] + HALF_WIDTH, state.position[1] + HALF_WIDTH
+        plain = (x * SIDE + y) * 4 + state.heading
+        on_sign = PLAIN_FRAMES + state.heading * 2 + (state.task[0] > 0)
+        return jnp.where(jnp.all(state.position == self.sign), on_sign, plain).astype(jnp.int32)
+
+    def observation_table(self) -> ObservationTable:
+        """The (684, height, width, 4) frames in `frame_index` order, and the twin that emits indices."""
+        cells = jnp.arange(SIDE) - HALF_WIDTH
+        x, y, heading = (a.ravel() for a in jnp.meshgrid(cells, cells, jnp.arange(4), indexing="ij"))
+        sign_heading = jnp.repeat(jnp.arange(4), 2)
+        sign_task = jnp.tile(jnp.array([-1.0, 1.0]), 4)
+        position = jnp.concatenate([jnp.stack([x, y], -1), jnp.broadcast_to(self.sign, (8, 2))])
+        sign_value = jnp.concatenate([jnp.zeros(PLAIN_FRAMES), sign_task])
+        views = jax.vmap(render, (0, 0, None, None, None, None))(
+            position,
+            jnp.concatenate([heading, sign_heading]),
+            self.box_centres,
+            self.width,
+            self.height,
+            self.field_of_view,
+        )
+        sign = jnp.broadcast_to(sign_value[:, None, None, None], (*views.shape[:-1], 1))
+        frames = jnp.concatenate([views, sign], -1).astype(jnp.float32)
+        with jax.ensure_compile_time_eval():  # the twin's constants stay concrete if this is traced
+            twin = IndexedMaze3d(**self._options)
+        return ObservationTable(twin, frames)
+
+
+class IndexedMaze3d(Maze3d):
+    """Maze3d observed as `frame_index`: the row of its observation table (see `Maze3d`)."""
+
+    def get_obs(self, state, params=None, key=None):
+        return self.frame_index(state)
+
+    def observation_space(self, params=None):
+        return spaces.Discrete(PLAIN_FRAMES + 8)
 
 
 def save_frame(path: str | Path, frame: jax.Array, scale: int = 8) -> Path:

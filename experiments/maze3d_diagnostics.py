@@ -14,6 +14,10 @@ channel, so every frame the agent can see is rendered once here and the checks t
    The greedy policy is then rolled out from the scenario's start for μ = −1 and +1: how often it
    reaches the right goal within the episode's 100 steps.
 
+3. **Aliasing**: how many of the states' frames are distinct, the best action accuracy any function of
+   one frame can reach on the shortest-path plan (the plan's majority action per distinct frame), and
+   where that best frame-reactive policy goes from the start: the ceiling of check 2.
+
 Prints one JSON line per check. Every network and optimiser is the project's: flax and optax.
 """
 
@@ -155,19 +159,50 @@ def behaviour_cloning(env, steps: int, seed: int) -> dict:
     accuracy = float((model.apply(params, images, extras)[0].argmax(-1) == actions).mean())
     index = {k: i for i, k in enumerate(keys)}
     greedy = np.asarray(model.apply(params, images, extras)[0].argmax(-1)).reshape(2, -1)
+    reached = greedy_rollouts(env, lambda row, state: int(greedy[row, index[state]]))
+    return {"check": "behaviour cloning", "action_accuracy": round(accuracy, 3), "greedy_rollouts": reached}
+
+
+def greedy_rollouts(env, act) -> dict[str, str]:
+    """Where `act(row, state)` (row 0: μ = −1, 1: μ = +1) goes from the start in 100 steps, per μ."""
     reached = {}
     for row, (mu, goal, other) in enumerate(((-1.0, GOAL_1, GOAL_2), (1.0, GOAL_2, GOAL_1))):
         state, outcome = ((int(env.start[0]), int(env.start[1])), 0), "time out"
         for _ in range(100):
-            state = step(*state, int(greedy[row, index[state]]))
+            state = step(*state, act(row, state))
             if state[0] in (goal, other):
                 outcome = "right goal" if state[0] == goal else "wrong goal"
                 break
         reached[f"mu={mu:+.0f}"] = outcome
-    return {"check": "behaviour cloning", "action_accuracy": round(accuracy, 3), "greedy_rollouts": reached}
+    return reached
 
 
-CHECKS = {"localisation": localisation, "behaviour-cloning": behaviour_cloning}
+def aliasing(env, steps: int, seed: int) -> dict:
+    """Distinct frames, and the best one-frame policy's fit to the plan and its rollouts (no training)."""
+    positions, headings = all_states()
+    keys = [((int(x), int(y)), int(h)) for (x, y), h in zip(positions, headings, strict=True)]
+    index = {k: i for i, k in enumerate(keys)}
+    result, best_actions, fits = {"check": "aliasing"}, [], []
+    for mu, goal in ((-1.0, GOAL_1), (1.0, GOAL_2)):
+        plan = shortest_path_actions(goal)
+        images = np.asarray(frames(env, positions, headings, mu))
+        _, frame_ids = np.unique(images.reshape(len(keys), -1), axis=0, return_inverse=True)
+        frame_ids = frame_ids.ravel()
+        actions = np.array([plan[k] for k in keys])
+        votes = np.zeros((frame_ids.max() + 1, 3), int)
+        np.add.at(votes, (frame_ids, actions), 1)
+        best = votes.argmax(1)[frame_ids]  # the plan's majority action among the states sharing a frame
+        best_actions.append(best)
+        fits.append(best == actions)
+        result[f"distinct_frames_mu={mu:+.0f}"] = int(frame_ids.max() + 1)
+    result["states"] = len(keys)
+    result["best_one_frame_accuracy"] = round(float(np.concatenate(fits).mean()), 3)
+    best_one_frame = lambda row, state: int(best_actions[row][index[state]])  # noqa: E731
+    result["best_one_frame_rollouts"] = greedy_rollouts(env, best_one_frame)
+    return result
+
+
+CHECKS = {"localisation": localisation, "behaviour-cloning": behaviour_cloning, "aliasing": aliasing}
 
 
 def main() -> None:

@@ -113,6 +113,26 @@ def rollout(
     return rollout_together(env, env_params, [(policy, num_envs)], key, num_steps)[0]
 
 
+def tabulated(policy: Policy, observations: jax.Array) -> Policy:
+    """`policy` reading row indices into `observations`: every row encoded once, each step gathers its own."""
+    table = policy.encode(observations)
+    return policy._replace(encode=lambda rows: jax.tree.map(lambda encoded: encoded[rows], table))
+
+
+def evaluation_rollout(
+    env: TaskEnvironment, env_params: Any, policy: Policy, key: jax.Array, num_envs: int, num_steps: int
+) -> Trajectory:
+    """`rollout`, through the env's observation table where it has one (`observation_table`): the
+    distinct observations encoded once instead of every step's (exact; the trajectory's `obs` are then
+    the rows). For acting without gradients, where T × N steps far outnumber the table's rows."""
+    table = env.observation_table()
+    if table is None:
+        return rollout(env, env_params, policy, key, num_envs, num_steps)
+    return rollout(
+        table.indexed_env, env_params, tabulated(policy, table.observations), key, num_envs, num_steps
+    )
+
+
 def rollout_together(
     env: TaskEnvironment,
     env_params: Any,

@@ -18,7 +18,7 @@ from flax import struct
 from envs_jax.core import POOL_SIZE, TEST, VAL
 from importjax.config import HParams
 from importjax.methods.base import Method
-from importjax.rollout import rollout
+from importjax.rollout import evaluation_rollout
 
 GRADIENT_CLIP = 40.0
 
@@ -81,7 +81,7 @@ class Trainer:
         """Mean return of the test-time policy over validation and test episodes (one rollout)."""
         problem, n = self.method.problem, self.eval_episodes
         splits = jnp.concatenate([jnp.full((n,), VAL), jnp.full((n,), TEST)])
-        trajectory = rollout(
+        trajectory = evaluation_rollout(
             problem.env,
             problem.env_params.replace(split=splits),
             self.method.test_policy(params, hparams),

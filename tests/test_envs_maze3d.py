@@ -135,3 +135,25 @@ def test_save_frame_writes_a_png(tmp_path, maze3d):
     path = envs_jax.save_frame(tmp_path / "frame.png", obs, scale=2)
     image = matplotlib.image.imread(path)
     assert image.shape[:2] == (48, 64)
+
+
+@pytest.mark.parametrize("scenario", ["A", "B"])
+def test_the_observation_table_holds_the_frame_of_every_state(scenario):
+    """Every (cell, heading, μ): the indexed twin's observation is the table row equal to the frame."""
+    env, params = envs_jax.make("maze3d", scenario=scenario, width=12, height=8)
+    table = env.observation_table()
+    cells = jnp.arange(-6, 7)
+    x, y, heading, mu = (a.ravel() for a in jnp.meshgrid(cells, cells, jnp.arange(4), jnp.array([-1.0, 1.0])))
+    states = MazeState(
+        position=jnp.stack([x, y], -1).astype(jnp.int32),
+        heading=heading.astype(jnp.int32),
+        task=mu[:, None],
+        time=jnp.zeros_like(x),
+    )
+    rows = jax.vmap(table.indexed_env.get_obs)(states)
+    frames = jax.vmap(env.get_obs)(states)
+    assert table.observations.shape == (684, 8, 12, 4)
+    np.testing.assert_array_equal(table.observations[rows], frames)
+    assert len(np.unique(np.asarray(rows))) == 676 + 4  # the sign cell's 4 plain rows go unused
+    obs, state = table.indexed_env.reset_env(jax.random.PRNGKey(0), params)
+    assert obs.shape == () and table.indexed_env.observation_space().contains(obs)

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 import importjax
+from envs_jax.core import TEST
 from importjax.config import HParams, Shape
 from importjax.methods import METHODS
 from importjax.problems import make_problem
-from importjax.rollout import rollout
+from importjax.rollout import evaluation_rollout, rollout
 
 from tiny import SUMMARY_METHOD_KEYS, TINY_ENV, TINY_GRID
 
@@ -211,3 +212,19 @@ def test_l_step_returns_are_a_grid_key_shown_only_when_named():
         assert "return_steps" not in without.summary()["methods"][method]["best_config"]
         # 5-step returns bootstrap with the critic: the runs differ from Monte-Carlo ones.
         assert not np.array_equal(with_l.methods[method].val_return, without.methods[method].val_return)
+
+
+def test_evaluating_through_the_observation_table_equals_encoding_every_frame():
+    """Maze3d's evaluation encodes its 684 distinct frames once and gathers: the same policy outputs
+    and returns as rendering and encoding each step's frames."""
+    problem = make_problem("maze3d", {"width": 8, "height": 6, "max_steps_in_episode": 30, "rho": 0.1})
+    method = METHODS["import"](problem, Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=2))
+    params = method.init(jax.random.PRNGKey(0))
+    policy = method.test_policy(params, HParams())
+    args = (problem.env_params.replace(split=TEST), policy, jax.random.PRNGKey(3), 16, problem.num_steps)
+    direct = jax.jit(lambda: rollout(problem.env, *args))()
+    tabulated = jax.jit(lambda: evaluation_rollout(problem.env, *args))()
+    np.testing.assert_allclose(tabulated.policy_outputs, direct.policy_outputs, rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(tabulated.actions, direct.actions)
+    np.testing.assert_array_equal(tabulated.episode_returns(), direct.episode_returns())
+    assert tabulated.obs.shape == (problem.num_steps, 16)  # rows of the table, not frames
