@@ -16,7 +16,9 @@ channel, so every frame the agent can see is rendered once here and the checks t
 
 3. **Aliasing**: how many of the states' frames are distinct, the best action accuracy any function of
    one frame can reach on the shortest-path plan (the plan's majority action per distinct frame), and
-   where that best frame-reactive policy goes from the start: the ceiling of check 2.
+   where that best frame-reactive policy goes from the start: the ceiling of check 2. And whether the
+   shortest path from the start can be followed by a policy of the frame alone (no frame on it asks
+   for two different actions): then a reactive policy, such as the informed oracle, can be optimal.
 
 Prints one JSON line per check. Every network and optimiser is the project's: flax and optax.
 """
@@ -177,6 +179,15 @@ def greedy_rollouts(env, act) -> dict[str, str]:
     return reached
 
 
+def shortest_path_from_start(env, plan: dict, goal: tuple[int, int]) -> list[tuple[tuple[int, int], int]]:
+    """The states at which the plan acts on its way from the scenario's start to `goal`."""
+    state, path = ((int(env.start[0]), int(env.start[1])), 0), []
+    while state[0] != goal:
+        path.append(state)
+        state = step(*state, plan[state])
+    return path
+
+
 def aliasing(env, steps: int, seed: int) -> dict:
     """Distinct frames, and the best one-frame policy's fit to the plan and its rollouts (no training)."""
     positions, headings = all_states()
@@ -195,6 +206,13 @@ def aliasing(env, steps: int, seed: int) -> dict:
         best_actions.append(best)
         fits.append(best == actions)
         result[f"distinct_frames_mu={mu:+.0f}"] = int(frame_ids.max() + 1)
+        path = shortest_path_from_start(env, plan, goal)
+        taken = {(int(frame_ids[index[state]]), plan[state]) for state in path}
+        frames_on_path = {frame for frame, _ in taken}
+        result[f"shortest_path_mu={mu:+.0f}"] = {
+            "steps": len(path),
+            "one_frame_policy_can_follow_it": len(frames_on_path) == len(taken),
+        }
     result["states"] = len(keys)
     result["best_one_frame_accuracy"] = round(float(np.concatenate(fits).mean()), 3)
     best_one_frame = lambda row, state: int(best_actions[row][index[state]])  # noqa: E731

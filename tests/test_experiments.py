@@ -1,5 +1,6 @@
 """The experiment scripts on a tiny run directory."""
 
+import json
 import runpy
 import shutil
 import sys
@@ -68,3 +69,14 @@ def test_reproduction_md_is_read_from_the_committed_results(tmp_path):
     )
     problems, _, _ = check(doctored)
     assert len(problems) == 3  # the changed row, its number, and the claim's number
+
+
+def test_maze3d_aliasing_check_finds_shared_frames_and_the_shortest_paths(monkeypatch, capsys):
+    argv = ["maze3d_diagnostics.py", "--checks", "aliasing", "--width", "8", "--height", "6"]
+    monkeypatch.setattr(sys, "argv", argv)
+    runpy.run_path("experiments/maze3d_diagnostics.py", run_name="__main__")
+    result = json.loads(capsys.readouterr().out)
+    assert result["states"] == 676
+    assert 100 < result["distinct_frames_mu=-1"] < 676  # frames facing a bare wall repeat
+    assert result["shortest_path_mu=+1"]["steps"] == 16  # (0, -5) north: 10 forward, turn, 5 forward
+    assert 0.5 < result["best_one_frame_accuracy"] < 1
