@@ -13,7 +13,7 @@ from pathlib import Path
 import jax
 from throughput import measure
 
-from importjax.execution import configure_cpu_runtime
+from importjax.execution import ExecutionPolicy, configure_cpu_runtime
 
 HERE = Path(__file__).parent
 
@@ -32,7 +32,7 @@ def main() -> None:
     for envs in args.envs:
         for runs in args.runs:
             updates = max(2, int(args.env_steps / (runs * envs * 100)))
-            row = measure(args.scenario, envs, runs, updates, eval_every=updates)
+            row = measure(args.scenario, envs, runs, updates, updates, ExecutionPolicy.for_backend(), False)
             row["seconds_per_run_update"] = row["run_s"] / (runs * row["updates"])
             rows.append(row)
             print(json.dumps(row), flush=True)

@@ -3,6 +3,8 @@
     python benchmarks/throughput.py --scenario bandit --envs 256 --runs 4 --updates 40
 prints one JSON line per scenario: env_steps_per_s (compile excluded), compile_s, run_s, peak memory.
 BENCHMARKS.md compares it with a lean reference probe run in the same sitting.
+`--optimization-level N` compiles at XLA's `xla_backend_optimization_level` N instead of the execution
+policy's (2 on the CPU; XLA's default is 3).
 
     python benchmarks/throughput.py --scenario paper-table1 [--eval-every 10] [--chunks 3]
 runs a paper table at the paper's protocol as `importjax reproduce TABLE` does (its settings one after
@@ -38,7 +40,9 @@ SCENARIOS = {
 }
 
 
-def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, direct: bool = False) -> dict:
+def measure(
+    scenario: str, envs: int, runs: int, updates: int, eval_every: int, policy: ExecutionPolicy, direct: bool
+) -> dict:
     family, options, method_name, hidden = SCENARIOS[scenario]
     problem = make_problem(family, options)
     shape = Shape(hidden_size=hidden, task_embedding_size=hidden, episodes_per_update=envs)
@@ -46,8 +50,9 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
     trainer = Trainer(method, total_env_steps=2**31 - 1, eval_every=eval_every)
     hparams = stack_hparams([{}] * runs)
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(runs))
-    state = init_runs(jax.jit(trainer.init), keys, hparams, one_at_a_time=True)
-    chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, 0, None)), static_argnums=2)
+    options = policy.jit_compiler_options
+    state = init_runs(jax.jit(trainer.init, compiler_options=options), keys, hparams, one_at_a_time=True)
+    chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, 0, None)), static_argnums=2, compiler_options=options)
     num_evals = max(1, updates // eval_every)
     started = time.perf_counter()
     compiled = chunk.lower(state, hparams, num_evals).compile()
@@ -57,7 +62,8 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
     finished = time.perf_counter()
     steps = int(final.env_steps.sum())
     # One evaluation (100 validation + 100 test episodes per run) timed alone: its share of the run.
-    evaluate = jax.jit(jax.vmap(trainer.evaluate)).lower(final.params, hparams, final.eval_key).compile()
+    evaluate = jax.jit(jax.vmap(trainer.evaluate), compiler_options=options)
+    evaluate = evaluate.lower(final.params, hparams, final.eval_key).compile()
     jax.block_until_ready(evaluate(final.params, hparams, final.eval_key))
     eval_started = time.perf_counter()
     jax.block_until_ready(evaluate(final.params, hparams, final.eval_key))
@@ -82,7 +88,7 @@ def measure(scenario: str, envs: int, runs: int, updates: int, eval_every: int, 
 PAPER_SCENARIOS = {"paper-table1": "table1", "paper-table2": "table2", "paper-table3": "table3"}
 
 
-def measure_preset(scenario: str, eval_every: int, chunks: int, concurrent_groups: int | None) -> list[dict]:
+def measure_preset(scenario: str, eval_every: int, chunks: int, policy: ExecutionPolicy) -> list[dict]:
     """Every learning method of the preset, each setting in turn as `reproduce` runs it: one chunk of
     every group to compile, then `chunks` timed chunks. Per method: its env steps over the time its
     groups' chunks took (they may overlap in time: `concurrent_groups`); the whole: every env step
@@ -90,9 +96,6 @@ def measure_preset(scenario: str, eval_every: int, chunks: int, concurrent_group
     preset = PRESETS[PAPER_SCENARIOS[scenario]]
     methods = [m for m in preset.methods if importjax.METHODS[m].learns]
     _, grid = preset.budget("quick")
-    policy = ExecutionPolicy.for_backend()
-    if concurrent_groups is not None:
-        policy = dataclasses.replace(policy, concurrent_groups=concurrent_groups)
     totals = {m: {"env_steps": 0, "busy_s": 0.0, "compile_s": 0.0} for m in methods}
     wall, compile_wall = 0.0, 0.0
     for setting in preset.settings:
@@ -169,16 +172,30 @@ def main() -> None:
     parser.add_argument(
         "--concurrent-groups", type=int, help="paper-*: groups at a time (default: the policy's)"
     )
+    parser.add_argument(
+        "--optimization-level",
+        type=int,
+        choices=range(4),
+        help="XLA's xla_backend_optimization_level (default: the policy's; XLA's own is 3)",
+    )
     args = parser.parse_args()
+    policy = ExecutionPolicy.for_backend()
+    if args.concurrent_groups is not None:
+        policy = dataclasses.replace(policy, concurrent_groups=args.concurrent_groups)
+    if args.optimization_level is not None:
+        options = {**dict(policy.compiler_options), "xla_backend_optimization_level": args.optimization_level}
+        policy = dataclasses.replace(policy, compiler_options=tuple(options.items()))
     if args.scenario in PAPER_SCENARIOS:
         cache = tempfile.mkdtemp(prefix="importjax-bench-cache-")  # cold, as a first reproduction is
         jax.config.update("jax_compilation_cache_dir", cache)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-        for row in measure_preset(args.scenario, args.eval_every or 10, args.chunks, args.concurrent_groups):
+        for row in measure_preset(args.scenario, args.eval_every or 10, args.chunks, policy):
             print(json.dumps(row), flush=True)
         return
     for scenario in SCENARIOS if args.scenario == "all" else [args.scenario]:
-        row = measure(scenario, args.envs, args.runs, args.updates, args.eval_every or 40, args.direct)
+        row = measure(
+            scenario, args.envs, args.runs, args.updates, args.eval_every or 40, policy, args.direct
+        )
         print(json.dumps(row), flush=True)
 
 

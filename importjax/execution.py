@@ -42,6 +42,12 @@ class ExecutionPolicy:
     # End a process whose programs stop making progress (every thread parked, 0 % CPU): XLA's CPU
     # runtime has been seen to wedge so (see `Watchdog`).
     watch_for_stalls: bool = False
+    # XLA compile options of every program (`jax.jit(compiler_options=...)`), as (name, value) pairs.
+    compiler_options: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def jit_compiler_options(self) -> dict[str, Any] | None:
+        return dict(self.compiler_options) or None
 
     @classmethod
     def for_backend(cls, backend: str | None = None) -> ExecutionPolicy:
@@ -52,6 +58,9 @@ class ExecutionPolicy:
                 init_one_at_a_time=True,
                 concurrent_groups=cores or 1,
                 watch_for_stalls=True,
+                # LLVM at O2 rather than XLA's default O3: on this project's programs (2 cores, session 9)
+                # compile takes a third less time and the programs run as fast or faster (BENCHMARKS.md).
+                compiler_options=(("xla_backend_optimization_level", 2),),
             )
         return cls()
 
@@ -182,10 +191,12 @@ class GroupRun:
     busy_seconds: float = 0.0  # wall time spent in `step` (compilation included)
 
     def __post_init__(self):
-        self._init = jax.jit(self.trainer.init)
-        self._chunk = jax.jit(self._vmapped("chunk", None), static_argnums=3)
+        options = self.policy.jit_compiler_options
+        self._init = jax.jit(self.trainer.init, compiler_options=options)
+        self._chunk = jax.jit(self._vmapped("chunk", None), static_argnums=3, compiler_options=options)
         self._progress = jax.jit(
-            jax.vmap(lambda state: Progress(state.env_steps, state.diverged, self.trainer.done(state)))
+            jax.vmap(lambda state: Progress(state.env_steps, state.diverged, self.trainer.done(state))),
+            compiler_options=options,
         )
         self.host_hparams = jax.tree.map(np.asarray, self.hparams)
         self.hparams = shard_runs(self.hparams)
