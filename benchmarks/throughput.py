@@ -30,6 +30,7 @@ from importjax.execution import ExecutionPolicy, configure_cpu_runtime, init_run
 from importjax.methods import METHODS
 from importjax.presets import PRESETS
 from importjax.problems import make_problem
+from importjax.spec import FIELD_DOMAINS
 from importjax.train import Trainer
 
 SCENARIOS = {
@@ -104,7 +105,7 @@ def measure_preset(scenario: str, eval_every: int, chunks: int, policy: Executio
             env_options=setting.options,
             methods=methods,
             seeds=3,
-            total_env_steps=2**31 - 1,
+            total_env_steps=int(FIELD_DOMAINS["total_env_steps"].high),  # the most allowed; never reached
             grid=grid,
             eval_every=eval_every,
         )
