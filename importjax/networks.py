@@ -222,39 +222,54 @@ class BeliefHead(nn.Module):
         return nn.Dense(outputs)(history)
 
 
-def log_gamma_sample(key: jax.Array, concentration: jax.Array, proposals: int = 4) -> jax.Array:
+def log_gamma_sample(
+    key: jax.Array, concentration: jax.Array, retry_proposals: int = 4, retry_share: float = 0.1
+) -> jax.Array:
     """log of an exact Gamma(concentration, 1) sample per element, vectorised.
 
     Marsaglia and Tsang's rejection sampler for Gamma(α + 1), times U^(1/α) (exact for every α > 0),
-    in log space so that small α does not underflow. Each round draws `proposals` candidates per
-    element at once and keeps the first accepted; rounds repeat (a while loop) only while some element
-    has none, which at an acceptance rate ≥ 0.95 is about once in 10⁵ rounds of 4. jax.random.gamma
-    runs a while loop per element, which under vmap and scan costs every element the slowest one's
-    iterations; this was most of Thompson sampling's time on the bandits.
+    in log space so that small α does not underflow. The random words are what it costs on the CPU, so
+    it draws few: one proposal per element, accepted at a rate ≥ 0.95; the rejected elements (up to
+    `retry_share` of them) gathered and given `retry_proposals` more each; rounds of `retry_proposals`
+    for every element (a while loop) only while some element has none accepted, which is rare. Each
+    element takes the first accepted proposal of its own independent sequence, so the sample is exact.
+    jax.random.gamma runs a while loop per element, which under vmap and scan costs every element the
+    slowest one's iterations; this was most of Thompson sampling's time on the bandits.
     """
-    d = concentration + 1.0 - 1.0 / 3.0
+    alpha = concentration.reshape(-1)
+    size = alpha.shape[0]
+    d = alpha + 1.0 - 1.0 / 3.0
     c = 1.0 / jnp.sqrt(9.0 * d)
-    key_boost, key_rounds = jax.random.split(key)
+    key_first, key_retry, key_rounds, key_boost = jax.random.split(key, 4)
 
-    def draw(round_index):
-        key_normal, key_uniform = jax.random.split(jax.random.fold_in(key_rounds, round_index))
-        x = jax.random.normal(key_normal, (proposals, *concentration.shape))
-        u = 1.0 - jax.random.uniform(key_uniform, (proposals, *concentration.shape))  # in (0, 1]
+    def propose(key, d, c, proposals):
+        """Whether any of `proposals` candidates per element was accepted, and the first accepted."""
+        key_normal, key_uniform = jax.random.split(key)
+        x = jax.random.normal(key_normal, (proposals, *d.shape))
+        u = 1.0 - jax.random.uniform(key_uniform, (proposals, *d.shape))  # in (0, 1]
         v = (1.0 + c * x) ** 3
         log_v = jnp.log(jnp.where(v > 0, v, 1.0))
         accepted = (v > 0) & (jnp.log(u) < 0.5 * x**2 + d - d * v + d * log_v)
         first = jnp.argmax(accepted, 0)
         return accepted.any(0), jnp.take_along_axis(log_v, first[None], 0)[0]
 
+    done, log_v = propose(key_first, d, c, 1)
+    # Padding rows hold the index `size`: their gathers clip and their scatters are dropped.
+    (rejected,) = jnp.nonzero(~done, size=int(retry_share * size) + 16, fill_value=size)
+    retried, retry_log_v = propose(
+        key_retry, jnp.take(d, rejected, mode="clip"), jnp.take(c, rejected, mode="clip"), retry_proposals
+    )
+    done = done.at[rejected].set(retried, mode="drop")
+    log_v = log_v.at[rejected].set(retry_log_v, mode="drop")
+
     def another_round(loop):
         round_index, done, log_v = loop
-        accepted, candidate = draw(round_index)
+        accepted, candidate = propose(jax.random.fold_in(key_rounds, round_index), d, c, retry_proposals)
         return round_index + 1, done | accepted, jnp.where(done, log_v, candidate)
 
-    done, log_v = draw(0)
-    _, _, log_v = jax.lax.while_loop(lambda loop: ~jnp.all(loop[1]), another_round, (1, done, log_v))
-    boost = jnp.log(1.0 - jax.random.uniform(key_boost, concentration.shape)) / concentration
-    return jnp.log(d) + log_v + boost
+    _, _, log_v = jax.lax.while_loop(lambda loop: ~jnp.all(loop[1]), another_round, (0, done, log_v))
+    boost = jnp.log(1.0 - jax.random.uniform(key_boost, alpha.shape)) / alpha
+    return (jnp.log(d) + log_v + boost).reshape(concentration.shape)
 
 
 class Beta(distrax.Beta):
@@ -262,9 +277,8 @@ class Beta(distrax.Beta):
 
     def _sample_n(self, key: jax.Array, n: int) -> jax.Array:
         shape = (n, *self.batch_shape)
-        key_1, key_0 = jax.random.split(key)
-        log_1 = log_gamma_sample(key_1, jnp.broadcast_to(self.alpha, shape))
-        log_0 = log_gamma_sample(key_0, jnp.broadcast_to(self.beta, shape))
+        concentrations = jnp.stack([jnp.broadcast_to(self.alpha, shape), jnp.broadcast_to(self.beta, shape)])
+        log_1, log_0 = log_gamma_sample(key, concentrations)  # both Gammas from one call: one while loop
         return jnp.exp(log_1 - jnp.logaddexp(log_1, log_0))
 
 

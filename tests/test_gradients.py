@@ -180,30 +180,45 @@ def test_fused_gru_is_flax_gru_cell():
     np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("proposals", [1, 4])
-def test_gamma_sampler_is_exact(proposals):
-    """The vectorised Gamma sampler (TS's Beta belief) against scipy's CDF, with the while loop's extra
-    rounds exercised (one proposal per round: about 5 % of elements need another round)."""
+@pytest.mark.parametrize("retry_proposals, retry_share", [(4, 0.1), (1, 0.0)])
+def test_gamma_sampler_is_exact(retry_proposals, retry_share):
+    """The vectorised Gamma sampler (TS's Beta belief) against scipy's CDF. At (1, 0.0) the gathered
+    retry holds 16 of the ~5 % rejected elements, so the while loop's rounds serve the rest."""
     import scipy.stats
 
     from importjax.networks import log_gamma_sample
 
     for concentration in (0.05, 0.3, 1.0, 3.0, 30.0):
-        log_samples = log_gamma_sample(jax.random.PRNGKey(3), jnp.full((50_000,), concentration), proposals)
+        log_samples = log_gamma_sample(
+            jax.random.PRNGKey(3), jnp.full((50_000,), concentration), retry_proposals, retry_share
+        )
         samples = np.exp(np.asarray(log_samples, np.float64))  # float32 would underflow at small α
         assert scipy.stats.kstest(samples, scipy.stats.gamma(concentration).cdf).pvalue > 1e-3
 
 
+def test_gamma_sampler_keeps_the_shape_and_each_elements_concentration():
+    """Elements of different α in one call (as the Beta's two Gammas are) each follow their own α."""
+    import scipy.stats
+
+    from importjax.networks import log_gamma_sample
+
+    concentration = jnp.broadcast_to(jnp.array([[0.2], [5.0]]), (2, 40_000))
+    samples = np.exp(np.asarray(log_gamma_sample(jax.random.PRNGKey(1), concentration), np.float64))
+    assert samples.shape == (2, 40_000)
+    for row, alpha in zip(samples, (0.2, 5.0), strict=True):
+        assert scipy.stats.kstest(row, scipy.stats.gamma(alpha).cdf).pvalue > 1e-3
+
+
 def test_beta_belief_samples_the_beta_distribution():
+    import scipy.stats
+
     from importjax.networks import Beta
 
     a, b = jnp.array([0.5, 2.0, 8.0]), jnp.array([3.0, 2.0, 1.5])
-    samples = np.asarray(Beta(a, b).sample(seed=jax.random.PRNGKey(0), sample_shape=100_000))
-    mean = a / (a + b)
-    variance = a * b / ((a + b) ** 2 * (a + b + 1))
-    np.testing.assert_allclose(samples.mean(0), mean, atol=3e-3)
-    np.testing.assert_allclose(samples.var(0), variance, rtol=3e-2)
+    samples = np.asarray(Beta(a, b).sample(seed=jax.random.PRNGKey(0), sample_shape=100_000), np.float64)
     assert samples.min() >= 0 and samples.max() <= 1
+    for column, alpha, beta in zip(samples.T, np.asarray(a), np.asarray(b), strict=True):
+        assert scipy.stats.kstest(column, scipy.stats.beta(alpha, beta).cdf).pvalue > 1e-3
 
 
 @functools.cache
