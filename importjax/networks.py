@@ -229,10 +229,10 @@ def log_gamma_sample(
 
     Marsaglia and Tsang's rejection sampler for Gamma(α + 1), times U^(1/α) (exact for every α > 0),
     in log space so that small α does not underflow. The random words are what it costs on the CPU, so
-    it draws few: one proposal per element, accepted at a rate ≥ 0.95; the rejected elements (up to
-    `retry_share` of them) gathered and given `retry_proposals` more each; rounds of `retry_proposals`
-    for every element (a while loop) only while some element has none accepted, which is rare. Each
-    element takes the first accepted proposal of its own independent sequence, so the sample is exact.
+    it draws few: one proposal per element, accepted at a rate ≥ 0.95; then, while some element has
+    none accepted (a while loop, usually one round), the rejected elements, up to `retry_share` of them
+    per round, gathered and given `retry_proposals` more each. Each element takes the first accepted
+    proposal of its own independent sequence, so the sample is exact.
     jax.random.gamma runs a while loop per element, which under vmap and scan costs every element the
     slowest one's iterations; this was most of Thompson sampling's time on the bandits.
     """
@@ -240,7 +240,7 @@ def log_gamma_sample(
     size = alpha.shape[0]
     d = alpha + 1.0 - 1.0 / 3.0
     c = 1.0 / jnp.sqrt(9.0 * d)
-    key_first, key_retry, key_rounds, key_boost = jax.random.split(key, 4)
+    key_first, key_rounds, key_boost = jax.random.split(key, 3)
 
     def propose(key, d, c, proposals):
         """Whether any of `proposals` candidates per element was accepted, and the first accepted."""
@@ -254,20 +254,25 @@ def log_gamma_sample(
         return accepted.any(0), jnp.take_along_axis(log_v, first[None], 0)[0]
 
     done, log_v = propose(key_first, d, c, 1)
-    # Padding rows hold the index `size`: their gathers clip and their scatters are dropped.
-    (rejected,) = jnp.nonzero(~done, size=int(retry_share * size) + 16, fill_value=size)
-    retried, retry_log_v = propose(
-        key_retry, jnp.take(d, rejected, mode="clip"), jnp.take(c, rejected, mode="clip"), retry_proposals
-    )
-    done = done.at[rejected].set(retried, mode="drop")
-    log_v = log_v.at[rejected].set(retry_log_v, mode="drop")
+    capacity = int(retry_share * size) + 16
 
-    def another_round(loop):
+    def retry(loop):
         round_index, done, log_v = loop
-        accepted, candidate = propose(jax.random.fold_in(key_rounds, round_index), d, c, retry_proposals)
-        return round_index + 1, done | accepted, jnp.where(done, log_v, candidate)
+        # Padding rows hold the index `size`: their gathers clip and their scatters are dropped.
+        (rejected,) = jnp.nonzero(~done, size=capacity, fill_value=size)
+        retried, retry_log_v = propose(
+            jax.random.fold_in(key_rounds, round_index),
+            jnp.take(d, rejected, mode="clip"),
+            jnp.take(c, rejected, mode="clip"),
+            retry_proposals,
+        )
+        return (
+            round_index + 1,
+            done.at[rejected].set(retried, mode="drop"),
+            log_v.at[rejected].set(retry_log_v, mode="drop"),
+        )
 
-    _, _, log_v = jax.lax.while_loop(lambda loop: ~jnp.all(loop[1]), another_round, (0, done, log_v))
+    _, _, log_v = jax.lax.while_loop(lambda loop: ~jnp.all(loop[1]), retry, (0, done, log_v))
     boost = jnp.log(1.0 - jax.random.uniform(key_boost, alpha.shape)) / alpha
     return (jnp.log(d) + log_v + boost).reshape(concentration.shape)
 

@@ -182,8 +182,8 @@ def test_fused_gru_is_flax_gru_cell():
 
 @pytest.mark.parametrize("retry_proposals, retry_share", [(4, 0.1), (1, 0.0)])
 def test_gamma_sampler_is_exact(retry_proposals, retry_share):
-    """The vectorised Gamma sampler (TS's Beta belief) against scipy's CDF. At (1, 0.0) the gathered
-    retry holds 16 of the ~5 % rejected elements, so the while loop's rounds serve the rest."""
+    """The vectorised Gamma sampler (TS's Beta belief) against scipy's CDF. At (1, 0.0) each round of
+    the while loop gathers 16 of the ~2,500 rejected elements, so it runs a few hundred rounds."""
     import scipy.stats
 
     from importjax.networks import log_gamma_sample
