@@ -89,13 +89,15 @@ def measure(
 PAPER_SCENARIOS = {"paper-table1": "table1", "paper-table2": "table2", "paper-table3": "table3"}
 
 
-def measure_preset(scenario: str, eval_every: int, chunks: int, policy: ExecutionPolicy) -> list[dict]:
+def measure_preset(
+    scenario: str, eval_every: int, chunks: int, policy: ExecutionPolicy, only: list[str] | None = None
+) -> list[dict]:
     """Every learning method of the preset, each setting in turn as `reproduce` runs it: one chunk of
     every group to compile, then `chunks` timed chunks. Per method: its env steps over the time its
     groups' chunks took (they may overlap in time: `concurrent_groups`); the whole: every env step
-    over the wall time of the timed chunks."""
+    over the wall time of the timed chunks. `only` keeps a subset of the preset's learning methods."""
     preset = PRESETS[PAPER_SCENARIOS[scenario]]
-    methods = [m for m in preset.methods if importjax.METHODS[m].learns]
+    methods = [m for m in preset.methods if importjax.METHODS[m].learns and (only is None or m in only)]
     _, grid = preset.budget("quick")
     totals = {m: {"env_steps": 0, "busy_s": 0.0, "compile_s": 0.0} for m in methods}
     wall, compile_wall = 0.0, 0.0
@@ -173,6 +175,7 @@ def main() -> None:
     parser.add_argument(
         "--concurrent-groups", type=int, help="paper-*: groups at a time (default: the policy's)"
     )
+    parser.add_argument("--methods", nargs="+", help="paper-*: only these of the preset's learning methods")
     parser.add_argument(
         "--optimization-level",
         type=int,
@@ -187,10 +190,14 @@ def main() -> None:
         options = {**dict(policy.compiler_options), "xla_backend_optimization_level": args.optimization_level}
         policy = dataclasses.replace(policy, compiler_options=tuple(options.items()))
     if args.scenario in PAPER_SCENARIOS:
+        learning = [m for m in PRESETS[PAPER_SCENARIOS[args.scenario]].methods if importjax.METHODS[m].learns]
+        unknown = sorted(set(args.methods or []) - set(learning))
+        if unknown:
+            parser.error(f"--methods: {', '.join(unknown)} not among {args.scenario}'s learners {learning}")
         cache = tempfile.mkdtemp(prefix="importjax-bench-cache-")  # cold, as a first reproduction is
         jax.config.update("jax_compilation_cache_dir", cache)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-        for row in measure_preset(args.scenario, args.eval_every or 10, args.chunks, policy):
+        for row in measure_preset(args.scenario, args.eval_every or 10, args.chunks, policy, args.methods):
             print(json.dumps(row), flush=True)
         return
     for scenario in SCENARIOS if args.scenario == "all" else [args.scenario]:

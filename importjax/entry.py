@@ -3,6 +3,7 @@ JAX_* variables ask for one, before anything starts JAX's backend (importing the
 
 from __future__ import annotations
 
+import os
 import sys
 
 from importjax.distributed import ProcessGroup, ProcessGroupError
@@ -19,7 +20,11 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(2) from None
     from importjax.cli import main as command
 
-    command(argv)
+    try:
+        command(argv)
+    except BrokenPipeError:  # the reader of stdout went away (`importjax reproduce --help | head`)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        raise SystemExit(1) from None
 
 
 if __name__ == "__main__":

@@ -321,3 +321,16 @@ def test_an_interrupt_while_the_first_checkpoint_is_written_leaves_a_resumable_r
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["1"]
     main(["resume", str(out), "--quiet"])
     assert (out / "summary.json").is_file()
+
+
+def test_help_into_a_closed_pipe_is_not_a_traceback():
+    """`importjax reproduce --help | head -1`: the reader has gone; one exit status, no BrokenPipeError."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # every write now fails with EPIPE, as once `head` has exited
+    command = [sys.executable, "-c", "from importjax.entry import main; main()", "reproduce", "--help"]
+    try:
+        done = subprocess.run(command, stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=60)
+    finally:
+        os.close(write_end)
+    assert "Traceback" not in done.stderr and "BrokenPipeError" not in done.stderr, done.stderr
+    assert done.returncode == 1
