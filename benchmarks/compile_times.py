@@ -1,0 +1,73 @@
+"""Compile time of each program of a paper preset, tracing (jax's lowering) apart from XLA's compile.
+
+    python benchmarks/compile_times.py --preset table1 [--methods ts] [--settings 2] [--belief mean]
+lowers and compiles each group's chunk program (the quick grid, 3 seeds, an evaluation every 10
+updates) as the sweep does, with the persistent cache off, and prints one JSON line per program.
+`--belief mean` replaces TS's Beta sample by the Beta's mean, so the difference is the sampler's cost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+
+import importjax
+import importjax.networks as networks
+from importjax.execution import ExecutionPolicy, configure_cpu_runtime
+from importjax.presets import PRESETS
+from importjax.spec import FIELD_DOMAINS
+
+
+def main() -> None:
+    configure_cpu_runtime()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", choices=["table1", "table2", "table3", "table4"], default="table1")
+    parser.add_argument("--methods", nargs="+", help="default: the preset's learning methods")
+    parser.add_argument("--settings", type=int, help="only the first N settings")
+    parser.add_argument("--belief", choices=["sampled", "mean"], default="sampled")
+    args = parser.parse_args()
+    if args.belief == "mean":  # not a sampler: the Beta's mean in its place, to measure the sampler's cost
+        networks.Beta._sample_n = lambda self, key, n: jnp.broadcast_to(self.mean(), (n, *self.batch_shape))
+    jax.config.update("jax_enable_compilation_cache", False)
+    preset = PRESETS[args.preset]
+    methods = args.methods or [m for m in preset.methods if importjax.METHODS[m].learns]
+    _, grid = preset.budget("quick")
+    policy = ExecutionPolicy.for_backend()
+    for setting in preset.settings[: args.settings]:
+        spec = importjax.SweepSpec(
+            env=setting.env,
+            env_options=setting.options,
+            methods=methods,
+            seeds=3,
+            total_env_steps=int(FIELD_DOMAINS["total_env_steps"].high),
+            grid=grid,
+            eval_every=10,
+        )
+        sweep = importjax.Sweep.create(spec, policy)
+        sweep.start()
+        for name, run in sweep.group_runs:
+            started = time.perf_counter()
+            lowered = run.lower()
+            traced = time.perf_counter()
+            lowered.compile()
+            compiled = time.perf_counter()
+            row = {
+                "preset": args.preset,
+                "setting": setting.options,
+                "method": name,
+                "belief": args.belief,
+                "runs": run.num_runs,
+                "lower_s": round(traced - started, 2),
+                "compile_s": round(compiled - traced, 2),
+                "total_s": round(compiled - started, 2),
+            }
+            print(json.dumps(row), flush=True)
+        jax.clear_caches()
+
+
+if __name__ == "__main__":
+    main()
