@@ -80,3 +80,14 @@ def test_maze3d_aliasing_check_finds_shared_frames_and_the_shortest_paths(monkey
     assert 100 < result["distinct_frames_mu=-1"] < 676  # frames facing a bare wall repeat
     assert result["shortest_path_mu=+1"]["steps"] == 16  # (0, -5) north: 10 forward, turn, 5 forward
     assert 0.5 < result["best_one_frame_accuracy"] < 1
+
+
+def test_import_cells_seeds_average_to_the_committed_table_entry(monkeypatch, capsys):
+    """The per-seed values the verdicts quote are the ones whose mean summary.json reports."""
+    directory = Path("experiments/results/table2-1e6/rho_0.1")
+    monkeypatch.setattr(sys, "argv", ["import_cells.py", str(directory)])
+    runpy.run_path("experiments/import_cells.py", run_name="__main__")
+    line = capsys.readouterr().out.strip()
+    seeds = [float(part.split(" at ")[0]) for part in line.split("seeds ")[1].split(";")[0].split(", ")]
+    entry = json.loads((directory / "summary.json").read_text())["methods"]["import"]
+    assert len(seeds) == 3 and abs(sum(seeds) / 3 - entry["test_return_mean"]) < 0.06

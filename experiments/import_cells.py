@@ -1,0 +1,52 @@
+"""Why a method's cell is where it is: each seed's best validation, and whether its curve still rises.
+
+    python experiments/import_cells.py RESULTS_DIR... [--method import]
+
+For each results directory (one setting: summary.json and curves.csv), prints one line for the
+method's selected configuration: each seed's test return at its own best-validation evaluation and the
+env steps where that evaluation fell, then the smoothed mean test curve (as `curves.png` draws it)
+averaged over the third and the last quarter of the run. REPRODUCTION.md's cell-by-cell verdicts
+quote these lines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from importjax.report import best_curves, read_curves
+from importjax.results import config_label
+
+
+def cell(directory: Path, method: str) -> str:
+    summary = json.loads((directory / "summary.json").read_text())
+    rows = read_curves(directory / "curves.csv")
+    label = config_label(summary["methods"][method]["best_config"])
+    seeds: dict[int, list[dict]] = {}
+    for row in rows:
+        if row["method"] == method and row["config"] == label:
+            seeds.setdefault(row["seed"], []).append(row)
+    at_best = []
+    for seed in sorted(seeds):
+        best = max(seeds[seed], key=lambda row: row["val_return"])  # the first maximum, as `select`
+        at_best.append(f"{best['test_return']:.1f} at {best['env_steps']:.1e}")
+    _, mean, _ = best_curves(summary, rows)[method]
+    quarter = len(mean) // 4
+    third, last = np.mean(mean[2 * quarter : 3 * quarter]), np.mean(mean[3 * quarter :])
+    return f"{directory}: seeds {', '.join(at_best)}; curve Q3 {third:.1f}, Q4 {last:.1f}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("directories", nargs="+", type=Path)
+    parser.add_argument("--method", default="import")
+    args = parser.parse_args()
+    for directory in args.directories:
+        print(cell(directory, args.method))
+
+
+if __name__ == "__main__":
+    main()
