@@ -1,6 +1,6 @@
 """Why a method's cell is where it is: each seed's best validation, and whether its curve still rises.
 
-    python experiments/import_cells.py RESULTS_DIR... [--method import]
+    python experiments/import_cells.py RESULTS_DIR... [--method import] [--digits 1]
 
 For each results directory (one setting: summary.json and curves.csv), prints one line for the
 method's selected configuration: each seed's test return at its own best-validation evaluation and the
@@ -21,7 +21,7 @@ from importjax.report import best_curves, read_curves
 from importjax.results import config_label
 
 
-def cell(directory: Path, method: str) -> str:
+def cell(directory: Path, method: str, digits: int = 1) -> str:
     summary = json.loads((directory / "summary.json").read_text())
     rows = read_curves(directory / "curves.csv")
     label = config_label(summary["methods"][method]["best_config"])
@@ -32,20 +32,21 @@ def cell(directory: Path, method: str) -> str:
     at_best = []
     for seed in sorted(seeds):
         best = max(seeds[seed], key=lambda row: row["val_return"])  # the first maximum, as `select`
-        at_best.append(f"{best['test_return']:.1f} at {best['env_steps']:.1e}")
+        at_best.append(f"{best['test_return']:.{digits}f} at {best['env_steps']:.1e}")
     _, mean, _ = best_curves(summary, rows)[method]
     quarter = len(mean) // 4
     third, last = np.mean(mean[2 * quarter : 3 * quarter]), np.mean(mean[3 * quarter :])
-    return f"{directory}: seeds {', '.join(at_best)}; curve Q3 {third:.1f}, Q4 {last:.1f}"
+    return f"{directory}: seeds {', '.join(at_best)}; curve Q3 {third:.{digits}f}, Q4 {last:.{digits}f}"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("directories", nargs="+", type=Path)
     parser.add_argument("--method", default="import")
+    parser.add_argument("--digits", type=int, default=1, help="decimals of the returns (2 for the mazes)")
     args = parser.parse_args()
     for directory in args.directories:
-        print(cell(directory, args.method))
+        print(cell(directory, args.method, args.digits))
 
 
 if __name__ == "__main__":
