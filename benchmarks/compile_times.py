@@ -1,6 +1,7 @@
 """Compile time of each program of a paper preset, tracing (jax's lowering) apart from XLA's compile.
 
     python benchmarks/compile_times.py --preset table1 [--methods ts] [--settings 2] [--belief mean]
+        [--xla-option NAME=VALUE ...]
 lowers and compiles each group's chunk program (the quick grid, 3 seeds, an evaluation every 10
 updates) as the sweep does, with the persistent cache off, and prints one JSON line per program.
 `--belief mean` replaces TS's Beta sample by the Beta's mean, so the difference is the sampler's cost.
@@ -17,7 +18,7 @@ import jax.numpy as jnp
 
 import importjax
 import importjax.networks as networks
-from importjax.execution import ExecutionPolicy, configure_cpu_runtime
+from importjax.execution import ExecutionPolicy, configure_cpu_runtime, parse_compiler_option
 from importjax.presets import PRESETS
 from importjax.spec import FIELD_DOMAINS
 
@@ -29,6 +30,9 @@ def main() -> None:
     parser.add_argument("--methods", nargs="+", help="default: the preset's learning methods")
     parser.add_argument("--settings", type=int, help="only the first N settings")
     parser.add_argument("--belief", choices=["sampled", "mean"], default="sampled")
+    parser.add_argument(
+        "--xla-option", type=parse_compiler_option, action="append", default=[], help="xla_NAME=VALUE"
+    )
     args = parser.parse_args()
     if args.belief == "mean":  # not a sampler: the Beta's mean in its place, to measure the sampler's cost
         networks.Beta._sample_n = lambda self, key, n: jnp.broadcast_to(self.mean(), (n, *self.batch_shape))
@@ -36,7 +40,8 @@ def main() -> None:
     preset = PRESETS[args.preset]
     methods = args.methods or [m for m in preset.methods if importjax.METHODS[m].learns]
     _, grid = preset.budget("quick")
-    policy = ExecutionPolicy.for_backend()
+    options = dict(args.xla_option)
+    policy = ExecutionPolicy.for_backend().with_compiler_options(options)
     for setting in preset.settings[: args.settings]:
         spec = importjax.SweepSpec(
             env=setting.env,

@@ -4,7 +4,7 @@
 prints one JSON line per scenario: env_steps_per_s (compile excluded), compile_s, run_s, peak memory.
 BENCHMARKS.md compares it with a lean reference probe run in the same sitting.
 `--optimization-level N` compiles at XLA's `xla_backend_optimization_level` N instead of the execution
-policy's (2 on the CPU; XLA's default is 3).
+policy's (2 on the CPU; XLA's default is 3); `--xla-option NAME=VALUE` (repeatable) sets any other.
 
     python benchmarks/throughput.py --scenario paper-table1 [--eval-every 10] [--chunks 3]
 runs a paper table at the paper's protocol as `importjax reproduce TABLE` does (its settings one after
@@ -26,7 +26,7 @@ import jax.numpy as jnp
 
 import importjax
 from importjax.config import Shape, stack_hparams
-from importjax.execution import ExecutionPolicy, configure_cpu_runtime, init_runs
+from importjax.execution import ExecutionPolicy, configure_cpu_runtime, init_runs, parse_compiler_option
 from importjax.methods import METHODS
 from importjax.presets import PRESETS
 from importjax.problems import make_problem
@@ -182,13 +182,16 @@ def main() -> None:
         choices=range(4),
         help="XLA's xla_backend_optimization_level (default: the policy's; XLA's own is 3)",
     )
+    parser.add_argument(
+        "--xla-option", type=parse_compiler_option, action="append", default=[], help="xla_NAME=VALUE"
+    )
     args = parser.parse_args()
     policy = ExecutionPolicy.for_backend()
     if args.concurrent_groups is not None:
         policy = dataclasses.replace(policy, concurrent_groups=args.concurrent_groups)
     if args.optimization_level is not None:
-        options = {**dict(policy.compiler_options), "xla_backend_optimization_level": args.optimization_level}
-        policy = dataclasses.replace(policy, compiler_options=tuple(options.items()))
+        policy = policy.with_compiler_options({"xla_backend_optimization_level": args.optimization_level})
+    policy = policy.with_compiler_options(dict(args.xla_option))
     if args.scenario in PAPER_SCENARIOS:
         learning = [m for m in PRESETS[PAPER_SCENARIOS[args.scenario]].methods if importjax.METHODS[m].learns]
         unknown = sorted(set(args.methods or []) - set(learning))

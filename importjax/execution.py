@@ -49,6 +49,11 @@ class ExecutionPolicy:
     def jit_compiler_options(self) -> dict[str, Any] | None:
         return dict(self.compiler_options) or None
 
+    def with_compiler_options(self, options: dict[str, Any]) -> ExecutionPolicy:
+        """This policy with `options` added to its XLA compile options (replacing those of the same name)."""
+        merged = {**dict(self.compiler_options), **options}
+        return dataclasses.replace(self, compiler_options=tuple(merged.items()))
+
     @classmethod
     def for_backend(cls, backend: str | None = None) -> ExecutionPolicy:
         """The CPU workarounds and one group per core on the CPU backend, none elsewhere."""
@@ -63,6 +68,22 @@ class ExecutionPolicy:
                 compiler_options=(("xla_backend_optimization_level", 2),),
             )
         return cls()
+
+
+def parse_compiler_option(text: str) -> tuple[str, bool | int | float | str]:
+    """`NAME=VALUE` of an XLA option (`xla_cpu_use_fusion_emitters=false`); VALUE as bool, int, float
+    or text."""
+    name, separator, value = text.partition("=")
+    if not separator or not name.startswith("xla_"):
+        raise ValueError(f"XLA option {text!r}: expected xla_NAME=VALUE")
+    if value in ("true", "false"):
+        return name, value == "true"
+    for kind in (int, float):
+        try:
+            return name, kind(value)
+        except ValueError:
+            pass
+    return name, value
 
 
 def configure_cpu_runtime() -> None:

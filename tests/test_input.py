@@ -21,7 +21,7 @@ from envs_jax.domains import DomainError, choice, integer, real
 from importjax import resources
 from importjax.cli import main
 from importjax.config import GRID_DOMAINS, GRID_KEYS
-from importjax.execution import GroupRun
+from importjax.execution import ExecutionPolicy, GroupRun, parse_compiler_option
 from importjax.runs import new_directory, run_sweep, writer_lock
 from importjax.spec import SweepSpec
 from importjax.sweeps import Sweep
@@ -334,3 +334,15 @@ def test_help_into_a_closed_pipe_is_not_a_traceback():
         os.close(write_end)
     assert "Traceback" not in done.stderr and "BrokenPipeError" not in done.stderr, done.stderr
     assert done.returncode == 1
+
+
+def test_xla_options_parse_to_typed_values_and_merge_into_the_policy():
+    fusion, level = "xla_cpu_use_fusion_emitters", "xla_backend_optimization_level"
+    assert parse_compiler_option(f"{fusion}=false") == (fusion, False)
+    assert parse_compiler_option(f"{level}=1") == (level, 1)
+    with pytest.raises(ValueError, match="expected xla_NAME=VALUE"):
+        parse_compiler_option("optimization_level")
+    policy = ExecutionPolicy(compiler_options=((level, 2),))
+    merged = policy.with_compiler_options({level: 1, fusion: False})
+    assert merged.jit_compiler_options == {level: 1, fusion: False}
+    assert policy.jit_compiler_options == {level: 2}
