@@ -91,3 +91,16 @@ def test_import_cells_seeds_average_to_the_committed_table_entry(monkeypatch, ca
     seeds = [float(part.split(" at ")[0]) for part in line.split("seeds ")[1].split(";")[0].split(", ")]
     entry = json.loads((directory / "summary.json").read_text())["methods"]["import"]
     assert len(seeds) == 3 and abs(sum(seeds) / 3 - entry["test_return_mean"]) < 0.06
+
+
+def test_import_cells_every_config_lists_the_grid_and_repeats_the_selected_one(monkeypatch, capsys):
+    """`--every-config` prints one line per configuration; the selected one's seeds are the cell's."""
+    directory = Path("experiments/results/ablations/maze2d-a-informed-grid-2e6")
+    argv = ["import_cells.py", str(directory), "--method", "informed", "--digits", "2", "--every-config"]
+    monkeypatch.setattr(sys, "argv", argv)
+    runpy.run_path("experiments/import_cells.py", run_name="__main__")
+    cell, *configs = capsys.readouterr().out.strip().splitlines()
+    assert len(configs) == 6  # entropy_coef × lr
+    selected = [line for line in configs if "entropy_coef=0.01," in line and "lr=0.001," in line]
+    assert len(selected) == 1
+    assert selected[0].split("seeds ")[1] == cell.split("seeds ")[1].split(";")[0]
