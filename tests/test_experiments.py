@@ -104,3 +104,15 @@ def test_import_cells_every_config_lists_the_grid_and_repeats_the_selected_one(m
     selected = [line for line in configs if "entropy_coef=0.01," in line and "lr=0.001," in line]
     assert len(selected) == 1
     assert selected[0].split("seeds ")[1] == cell.split("seeds ")[1].split(";")[0]
+
+
+def test_import_cells_reaches_names_the_first_evaluation_at_or_above_the_return(monkeypatch, capsys):
+    directory = Path("experiments/results/ablations/maze2d-a-informed-grid-2e6")
+    for threshold, expected in ((0.2, "at "), (2.0, "never")):
+        argv = ["import_cells.py", str(directory), "--method", "informed", "--reaches", str(threshold)]
+        monkeypatch.setattr(sys, "argv", argv)
+        runpy.run_path("experiments/import_cells.py", run_name="__main__")
+        reached = capsys.readouterr().out.strip().split("curve reaches ")[1]
+        assert reached.startswith(f"{threshold:g} {expected}")
+        if expected == "at ":
+            assert 0 < float(reached.split(" at ")[1]) < 2e6
