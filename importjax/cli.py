@@ -43,6 +43,7 @@ from importjax.reproduction import render_reproduction, slug
 from importjax.reproduction import reproduce as run_reproduction
 from importjax.runs import (
     PARTIAL,
+    extend_budget,
     prepare_directory,
     read_config,
     read_curves_file,
@@ -334,6 +335,7 @@ def resume(
     checkpoint_every: int = 1,
     quiet: bool = False,
     tensorboard: bool = False,
+    total_env_steps: int | None = None,
     group: Group = GroupFlags(),
 ) -> None:
     """Continue an interrupted `sweep` or `reproduce` in DIRECTORY from its latest checkpoint, with the
@@ -344,8 +346,14 @@ def resume(
         checkpoint_every: chunks between checkpoints.
         quiet: no progress bar.
         tensorboard: also log per-method scalars (needs the tensorboard extra).
+        total_env_steps: a larger budget for every run of a sweep, finished or not: it goes on from its
+            latest checkpoint (exactly as a run made with that budget, where the old one ended at an
+            evaluation), and the results at the old budget move to DIRECTORY/budget-OLD/.
     """
     group.join()
+    check_positive_int("--checkpoint-every", checkpoint_every)
+    if total_env_steps is not None:
+        extend_budget(directory, total_env_steps)
     config = read_config(directory)
     if read_reproduction(directory) is not None:
         reproduce(
@@ -358,7 +366,6 @@ def resume(
             f"directory: {str(directory)!r} has finished (summary.json); allowed: an unfinished run"
         )
     spec = read_spec(directory)
-    check_positive_int("--checkpoint-every", checkpoint_every)
     prepare_directory(directory, config, resume=True)
     title = config.get("setting") or env_title({"name": spec.env, **spec.env_options})
     _driver(checkpoint_every, quiet, tensorboard)(Sweep.create(spec), directory, config, True, title)

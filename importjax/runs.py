@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import fcntl
 import json
 import os
@@ -187,6 +188,58 @@ def read_reproduction(directory: Path) -> dict[str, Any] | None:
                 f"{path}: inconsistent ({key}: {config.get(key)!r}); allowed: a config.json importjax wrote"
             )
     return config
+
+
+KEPT_IN_PLACE = (CONFIG_FILE, CHECKPOINTS, LOCK_FILE, "tensorboard")
+
+
+def extend_budget(directory: Path, total_env_steps: int) -> dict[str, Any]:
+    """Give every run of a sweep directory, finished or not, the larger budget `total_env_steps`.
+
+    Checked first (one line naming what is wrong, the directory unchanged): a sweep (not part of a
+    reproduction) with checkpoints and a fixed `eval_every`, and a budget above the old one. Then
+    config.json holds the new budget (and `extended_from` the old ones) and the results at the old
+    budget move to DIRECTORY/budget-OLD/; `resume` continues from the latest checkpoint. A run whose
+    old budget ended at an evaluation (episodes of fixed length, the budget a multiple of eval_every ×
+    episodes per update × T) continues exactly as a run made with the new budget would.
+    """
+    directory = Path(directory)
+    config = read_config(directory)
+    if config.get("command") == "reproduce":
+        raise SweepError(
+            f"--total-env-steps: {str(directory)!r} is (part of) a reproduction; allowed: a sweep directory"
+        )
+    spec = read_spec(directory)
+    old = spec.total_env_steps
+    if not isinstance(total_env_steps, int) or total_env_steps <= old:
+        raise SweepError(
+            f"--total-env-steps: got {total_env_steps!r}, allowed: more than the {old} env steps "
+            f"{str(directory)!r} was made with"
+        )
+    if spec.eval_every is None:
+        raise SweepError(
+            f"--total-env-steps: {str(directory)!r} evaluates about 40 times per run (eval_every: null), an "
+            "interval that depends on the budget; allowed: a run made with --eval-every"
+        )
+    checkpoints = directory / CHECKPOINTS
+    if not checkpoints.is_dir() or not any(step.name.isdigit() for step in checkpoints.iterdir()):
+        raise SweepError(
+            f"--total-env-steps: {str(directory)!r} holds no checkpoint; allowed: a run with checkpoints"
+        )
+    extended = dataclasses.replace(spec, total_env_steps=total_env_steps)  # validates the new budget
+    Sweep.create(extended)  # and that its plan fits in memory; nothing compiles
+    new_config = {**config, **extended.to_json(), "extended_from": [*config.get("extended_from", []), old]}
+    with writer_lock(directory):
+        kept = directory / f"budget-{old}"
+        moving = [
+            p for p in directory.iterdir() if p.name not in KEPT_IN_PLACE and not p.name.startswith("budget-")
+        ]
+        if moving:
+            kept.mkdir(exist_ok=True)
+        for path in moving:
+            path.rename(kept / path.name)
+        write_json(directory / CONFIG_FILE, new_config)
+    return new_config
 
 
 @contextlib.contextmanager

@@ -105,8 +105,9 @@ class Sweep:
         return states, records
 
     def load_state_tree(self, states: dict[str, RunState], records: dict[str, dict[str, Any]]) -> None:
+        """Checkpointed states and records; the budget stays the spec's (a run may be given a larger one)."""
         for i, (name, run) in enumerate(self.group_runs):
-            run.state = states[f"{i}-{name}"]
+            run.state = states[f"{i}-{name}"].replace(env_step_budget=run.state.env_step_budget)
             run.records = [EvalRecord(**{f: np.asarray(v) for f, v in records[f"{i}-{name}"].items()})]
             run.collect()
 

@@ -93,7 +93,8 @@ class Trainer:
         return returns[:n].mean(), returns[n:].mean()
 
     def update(self, state: RunState, hparams: HParams) -> RunState:
-        """One gradient step on the method's summed loss terms; frozen once over budget or diverged."""
+        """One gradient step on the method's summed loss terms; frozen (its key too) once over budget or
+        diverged, so a run given a larger budget later goes on as if it had had that budget from the start."""
         key, key_loss = jax.random.split(state.key)
 
         def total_loss(params):
@@ -109,7 +110,7 @@ class Trainer:
         return state.replace(
             params=_select(keep, params, state.params),
             opt_state=_select(keep, opt_state, state.opt_state),
-            key=key,
+            key=jnp.where(active, key, state.key),
             env_steps=state.env_steps + jnp.where(active, env_steps, 0),
             updates=state.updates + active,
             diverged=state.diverged | (active & ~finite),

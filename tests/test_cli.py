@@ -75,6 +75,46 @@ def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path):
         assert (full / name).read_text() == (stopped / name).read_text()
 
 
+def test_a_larger_budget_continues_a_finished_run_as_a_run_made_with_it(tmp_path, capsys):
+    direct, extended = tmp_path / "direct", tmp_path / "extended"
+    run_cli("--total-env-steps", "2000", "--out", str(direct))
+    # 600 steps: three evaluation periods of 5 updates × 4 episodes × 10 steps, ending inside a chunk of
+    # two periods, so the last chunk's second period is frozen (its key too) before the extension.
+    run_cli("--total-env-steps", "600", "--out", str(extended))
+    before = (extended / "summary.json").read_text()
+    for bad in (["--total-env-steps", "600"], ["--total-env-steps", "0"]):
+        with pytest.raises(SystemExit) as exit_info:
+            main(["resume", str(extended), "--quiet", *bad])
+        assert exit_info.value.code == 2
+        err = capsys.readouterr().err
+        assert "total" in err and "allowed" in err and len(err.strip().splitlines()) == 1
+        assert (extended / "summary.json").read_text() == before
+    main(["resume", str(extended), "--quiet", "--total-env-steps", "2000"])
+    for name in ("summary.json", "curves.csv", "table.md"):
+        assert (direct / name).read_text() == (extended / name).read_text()
+    assert (extended / "budget-600" / "summary.json").read_text() == before
+    config = json.loads((extended / "config.json").read_text())
+    assert config["total_env_steps"] == 2000 and config["extended_from"] == [600]
+
+
+def test_a_larger_budget_is_refused_for_a_reproduction_and_without_a_fixed_eval_interval(tmp_path, capsys):
+    reproduction = tmp_path / "reproduction"
+    reproduction.mkdir()
+    document = {"command": "reproduce", "preset": "table2", "budget": "quick", "seeds": 3}
+    document["eval_episodes"] = 100
+    (reproduction / "config.json").write_text(json.dumps(document))
+    auto = tmp_path / "auto"
+    main(["sweep", "--methods", "import", *[a for a in TINY if a not in ("--eval-every", "5")],
+          "--total-env-steps", "400", "--out", str(auto)])  # fmt: skip
+    capsys.readouterr()
+    for directory, reason in ((reproduction, "reproduction"), (auto, "eval_every")):
+        files = sorted(p.name for p in directory.iterdir())
+        with pytest.raises(SystemExit) as exit_info:
+            main(["resume", str(directory), "--quiet", "--total-env-steps", "4000"])
+        assert exit_info.value.code == 2 and reason in capsys.readouterr().err
+        assert sorted(p.name for p in directory.iterdir()) == files
+
+
 BAD_INPUT = [
     (["--env", "pong"], "env"),
     (["--methods", "foo"], "methods"),
