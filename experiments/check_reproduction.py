@@ -32,7 +32,7 @@ RESULTS_PATH = re.compile(r"experiments/results/([\w./-]+)")
 def numbers_of_results() -> set[str]:
     """Every number the committed results print, as text ("−" and "-" alike)."""
     found: set[str] = set()
-    for path in [*RESULTS.rglob("table.md"), *RESULTS.rglob("outcomes.md"), *RESULTS.glob("*.md")]:
+    for path in [*RESULTS.rglob("table.md"), *RESULTS.rglob("outcomes*.md"), *RESULTS.glob("*.md")]:
         found |= {n.replace("−", "-") for n in NUMBER.findall(path.read_text())}
     for path in RESULTS.rglob("summary.json"):
         for entry in json.loads(path.read_text())["methods"].values():

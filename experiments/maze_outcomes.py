@@ -1,12 +1,16 @@
 """How maze episodes end, per method: right goal, wrong goal, or time out, and how often the sign is seen.
 
-    python experiments/maze_outcomes.py RUN_DIR [--episodes 1000]
+    python experiments/maze_outcomes.py RUN_DIR [--episodes 1000] [--policy informed]
 
 RUN_DIR is a maze2d/maze3d run directory (a `sweep`, or one setting of a `reproduce`), finished or not:
 the latest checkpoint is read and each run's best-validation parameters act on test episodes with the
 method's test-time policy. A return of 0 can mean "never reaches a goal" or "reaches a goal, the wrong
 one half the time"; this tells them apart. Prints a Markdown table (mean over the runs of each method's
 selected configuration) and writes it to RUN_DIR/outcomes.md.
+
+`--policy informed` instead lets the informed policy π_μ of each method that has one (IMPORT, TS, the
+oracle; it is told μ) act with the runs' latest parameters, and writes RUN_DIR/outcomes-informed.md:
+whether the part of IMPORT that sees μ has learnt the maze when π_H has not.
 """
 
 from __future__ import annotations
@@ -25,17 +29,18 @@ from importjax.runs import read_spec, restore_partial
 from importjax.sweeps import Sweep
 
 
-def outcomes(run, episodes: int) -> np.ndarray:
+def outcomes(run, episodes: int, informed: bool = False) -> np.ndarray:
     """(runs, 4): fractions of right goal, wrong goal, time out, and of episodes that saw the sign."""
     problem = run.trainer.method.problem
     method = run.trainer.method
     image = method.networks.image_obs
 
     def one_run(params, hparams, key):
+        policy = method.informed_policy(params) if informed else method.test_policy(params, hparams)
         trajectory = rollout(
             problem.env,
             problem.env_params.replace(split=TEST),
-            method.test_policy(params, hparams),
+            policy,
             key,
             episodes,
             problem.num_steps,
@@ -47,13 +52,15 @@ def outcomes(run, episodes: int) -> np.ndarray:
         return jnp.stack([returns > 0, returns < 0, returns == 0, saw_sign]).mean(1)
 
     keys = jax.random.split(jax.random.PRNGKey(TEST), run.state.key.shape[0])
-    return np.asarray(jax.jit(jax.vmap(one_run))(run.state.best_params, run.hparams, keys))
+    params = run.state.params if informed else run.state.best_params
+    return np.asarray(jax.jit(jax.vmap(one_run))(params, run.hparams, keys))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--policy", choices=["test", "informed"], default="test")
     args = parser.parse_args()
     sweep = Sweep.create(read_spec(args.run_dir))
     restore_partial(args.run_dir, sweep)
@@ -62,16 +69,19 @@ def main() -> None:
         "| method | right goal | wrong goal | time out | saw the sign | runs |",
         "|---|---|---|---|---|---|",
     ]
+    informed = args.policy == "informed"
     for name, run in sweep.group_runs:
+        if informed and "task_embedding" not in run.trainer.method.groups:
+            continue  # no informed policy
         best = result.methods[name].selection().best_config
         if best not in run.group.config_indices:
             continue  # this group holds other configurations than the selected one
         first = run.group.config_indices.index(best) * run.num_seeds
-        fractions = outcomes(run, args.episodes)[first : first + run.num_seeds]
+        fractions = outcomes(run, args.episodes, informed)[first : first + run.num_seeds]
         cells = " | ".join(f"{100 * m:.0f} %" for m in fractions.mean(0))
         rows.append(f"| {method_label(name)} | {cells} | {run.num_seeds} |")
     table = "\n".join(rows) + "\n"
-    write_atomic(args.run_dir / "outcomes.md", table)
+    write_atomic(args.run_dir / ("outcomes-informed.md" if informed else "outcomes.md"), table)
     print(table)
 
 

@@ -35,14 +35,15 @@ def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys
         ]
     )
     capsys.readouterr()
-    monkeypatch.setattr(sys, "argv", ["maze_outcomes.py", str(out), "--episodes", "50"])
-    runpy.run_path("experiments/maze_outcomes.py", run_name="__main__")
-    lines = (out / "outcomes.md").read_text().splitlines()
-    assert [line.split(" | ")[0] for line in lines[2:]] == ["| TS", "| IMPORT(β>0)"]
-    for line in lines[2:]:
-        right, wrong, timeout, saw_sign = (float(c.strip(" %")) for c in line.split(" | ")[1:5])
-        assert abs(right + wrong + timeout - 100) <= 2  # each episode ends one way (rounding)
-        assert 0 <= saw_sign <= 100
+    for extra, name in (([], "outcomes.md"), (["--policy", "informed"], "outcomes-informed.md")):
+        monkeypatch.setattr(sys, "argv", ["maze_outcomes.py", str(out), "--episodes", "50", *extra])
+        runpy.run_path("experiments/maze_outcomes.py", run_name="__main__")
+        lines = (out / name).read_text().splitlines()
+        assert [line.split(" | ")[0] for line in lines[2:]] == ["| TS", "| IMPORT(β>0)"]
+        for line in lines[2:]:
+            right, wrong, timeout, saw_sign = (float(c.strip(" %")) for c in line.split(" | ")[1:5])
+            assert abs(right + wrong + timeout - 100) <= 2  # each episode ends one way (rounding)
+            assert 0 <= saw_sign <= 100
 
 
 def test_every_committed_result_rerenders_byte_identically(tmp_path, capsys):
