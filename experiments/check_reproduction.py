@@ -7,7 +7,7 @@
    must consist of rows of that table.md, unchanged.
 2. Every decimal number in a table row of REPRODUCTION.md (the claims table included) must be one of
    the numbers of the committed results (means and stds of summary.json at the precision printed,
-   every number of a table.md or outcomes.md, the lowest and highest return of each curves.csv) or
+   every number of a table.md or outcomes*.md, the lowest and highest return of each curves.csv) or
    of the paper (`importjax.presets`).
 Prints what it checked; exits 1 listing every difference. Check 2 is by value, not by source: a wrong
 number that happens to equal another committed number passes it.
