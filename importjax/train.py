@@ -94,7 +94,7 @@ class Trainer:
 
     def update(self, state: RunState, hparams: HParams) -> RunState:
         """One gradient step on the method's summed loss terms; frozen (its key too) once over budget or
-        diverged, so a run given a larger budget later goes on as if it had had that budget from the start."""
+        diverged, so a run given a larger budget later continues with the key it stopped at."""
         key, key_loss = jax.random.split(state.key)
 
         def total_loss(params):
