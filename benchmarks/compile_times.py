@@ -1,10 +1,11 @@
 """Compile time of each program of a paper preset, tracing (jax's lowering) apart from XLA's compile.
 
     python benchmarks/compile_times.py --preset table1 [--methods ts] [--settings 2] [--belief mean]
-        [--xla-option NAME=VALUE ...]
+        [--evaluation off] [--xla-option NAME=VALUE ...]
 lowers and compiles each group's chunk program (the quick grid, 3 seeds, an evaluation every 10
 updates) as the sweep does, with the persistent cache off, and prints one JSON line per program.
-`--belief mean` replaces TS's Beta sample by the Beta's mean, so the difference is the sampler's cost.
+`--belief mean` replaces TS's Beta sample by the Beta's mean, so the difference is the sampler's cost;
+`--evaluation off` replaces the evaluation by a constant, so the difference is the evaluation's cost.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import importjax.networks as networks
 from importjax.execution import ExecutionPolicy, configure_cpu_runtime, parse_compiler_option
 from importjax.presets import PRESETS
 from importjax.spec import FIELD_DOMAINS
+from importjax.train import Trainer
 
 
 def main() -> None:
@@ -30,12 +32,15 @@ def main() -> None:
     parser.add_argument("--methods", nargs="+", help="default: the preset's learning methods")
     parser.add_argument("--settings", type=int, help="only the first N settings")
     parser.add_argument("--belief", choices=["sampled", "mean"], default="sampled")
+    parser.add_argument("--evaluation", choices=["on", "off"], default="on")
     parser.add_argument(
         "--xla-option", type=parse_compiler_option, action="append", default=[], help="xla_NAME=VALUE"
     )
     args = parser.parse_args()
     if args.belief == "mean":  # not a sampler: the Beta's mean in its place, to measure the sampler's cost
         networks.Beta._sample_n = lambda self, key, n: jnp.broadcast_to(self.mean(), (n, *self.batch_shape))
+    if args.evaluation == "off":  # a constant in its place, to measure the evaluation's share
+        Trainer.evaluate = lambda self, params, hparams, key: (jnp.zeros(()), jnp.zeros(()))
     jax.config.update("jax_enable_compilation_cache", False)
     preset = PRESETS[args.preset]
     methods = args.methods or [m for m in preset.methods if importjax.METHODS[m].learns]
@@ -65,6 +70,7 @@ def main() -> None:
                 "setting": setting.options,
                 "method": name,
                 "belief": args.belief,
+                "evaluation": args.evaluation,
                 "runs": run.num_runs,
                 "lower_s": round(traced - started, 2),
                 "compile_s": round(compiled - traced, 2),
