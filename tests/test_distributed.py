@@ -89,10 +89,11 @@ def same_results(a: Path, b: Path) -> bool:
 
 
 def test_a_stopped_process_is_reported_then_the_group_resumes_to_the_single_process_result(tmp_path):
-    budget = ["--total-env-steps", "4000"]  # 100 updates, 20 chunks, a checkpoint after each
+    budget = ["--total-env-steps", "4000"]  # 100 updates, 20 chunks
+    rarely = ["--checkpoint-every", "100"]  # the group's first run checkpoints after every chunk
     one, two = tmp_path / "one", tmp_path / "two"
     group = start_group([*SWEEP, *budget, "--out", str(two)])
-    single = subprocess.Popen([*COMMAND, *SWEEP, *budget, "--out", str(one)], env=ENV, text=True,
+    single = subprocess.Popen([*COMMAND, *SWEEP, *budget, *rarely, "--out", str(one)], env=ENV, text=True,
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
     deadline = time.time() + 300
     while not any(p.name.isdigit() for p in (two / "checkpoints").glob("*")) and time.time() < deadline:
@@ -123,7 +124,7 @@ def test_a_stopped_process_is_reported_then_the_group_resumes_to_the_single_proc
     ), refused.stderr
     # Both processes rerun with --resume: the run continues and ends as the uninterrupted single-process
     # run does, bit for bit (each run's program is the same on any device, and runs never mix).
-    resumed = finish(start_group([*SWEEP, *budget, "--out", str(two), "--resume"]))
+    resumed = finish(start_group([*SWEEP, *budget, *rarely, "--out", str(two), "--resume"]))
     for status, _, err in resumed:
         assert status == 0, err
     assert "results in" in resumed[0][1] and "results in" not in resumed[1][1]  # process 0 reports

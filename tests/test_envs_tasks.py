@@ -16,6 +16,12 @@ import envs_jax
 from envs_jax import core
 
 FAMILIES = list(envs_jax.FAMILIES)
+# brax compiles halfcheetah's step for ~30 s per program: these cases run with -m slow, and
+# tests/test_envs_brax.py checks its step against brax's in the default suite.
+FAMILIES_BRAX_SLOW = [
+    pytest.param(family, marks=pytest.mark.slow) if family == "halfcheetah-vel" else family
+    for family in FAMILIES
+]
 SPLITS = ("train", "val", "test")
 GYMNAX_IDS = {
     "bandit": "Bandit-importjax",
@@ -178,7 +184,7 @@ def test_task_change_rate_equals_rho(family):
     rollout(jax.random.PRNGKey(1), batched(params, len(RHOS), rho=(0.1, 0.2, 0.5)))
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", FAMILIES_BRAX_SLOW)
 def test_task_change_keeps_the_episode_going(family):
     """With rho = 1 the task changes at every step, yet the state evolves as with rho = 0."""
     env, params = envs_jax.make(family)
@@ -342,7 +348,7 @@ def test_maze_task_is_plus_or_minus_one():
 
 
 # ----------------------------------------------------------------------------------- tracing and jit
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", FAMILIES_BRAX_SLOW)
 def test_jit_vmap_over_keys_and_params_without_retracing(family):
     env, params = envs_jax.make(family)
     chex.clear_trace_counter()  # chex counts traces per function code, across parametrized cases

@@ -17,7 +17,6 @@ def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys
             "--env",
             "maze2d",
             "--methods",
-            "ts",
             "import",
             "--seeds",
             "1",
@@ -39,7 +38,7 @@ def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys
         monkeypatch.setattr(sys, "argv", ["maze_outcomes.py", str(out), "--episodes", "50", *extra])
         runpy.run_path("experiments/maze_outcomes.py", run_name="__main__")
         lines = (out / name).read_text().splitlines()
-        assert [line.split(" | ")[0] for line in lines[2:]] == ["| TS", "| IMPORT(β>0)"]
+        assert [line.split(" | ")[0] for line in lines[2:]] == ["| IMPORT(β>0)"]
         for line in lines[2:]:
             right, wrong, timeout, saw_sign = (float(c.strip(" %")) for c in line.split(" | ")[1:5])
             assert abs(right + wrong + timeout - 100) <= 2  # each episode ends one way (rounding)

@@ -150,14 +150,15 @@ def test_memory_estimate_bounds_xla_analysis_and_refuses_beyond_the_limit():
     jax.clear_caches()
 
 
-def failing_step(fail_on_call: int):
-    """A GroupRun.step that raises on its `fail_on_call`-th call (counted over every group)."""
+def failing_step(fail_on_call: int, and_after: bool = False):
+    """A GroupRun.step that raises on its `fail_on_call`-th call (counted over every group), and on
+    every later one if `and_after` (so that no concurrent group compiles and runs a chunk first)."""
     calls = {"n": 0}
     real_step = GroupRun.step
 
     def step(self):
         calls["n"] += 1
-        if calls["n"] == fail_on_call:
+        if calls["n"] == fail_on_call or (and_after and calls["n"] > fail_on_call):
             raise RuntimeError("injected failure")
         return real_step(self)
 
@@ -292,7 +293,7 @@ def test_the_watchdog_ends_an_idle_process_and_spares_a_busy_one():
 
 
 def test_a_reproduction_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path, monkeypatch):
-    monkeypatch.setattr(GroupRun, "step", failing_step(1))
+    monkeypatch.setattr(GroupRun, "step", failing_step(1, and_after=True))
     out = tmp_path / "maze"
     argv = ["reproduce", "maze2d-a", "--budget", "3200", "--seeds", "1", "--eval-episodes", "10"]
     with pytest.raises(RuntimeError, match="injected"):
