@@ -6,6 +6,8 @@ import shutil
 import sys
 from pathlib import Path
 
+import pytest
+
 from importjax.cli import main
 
 
@@ -116,3 +118,20 @@ def test_import_cells_reaches_names_the_first_evaluation_at_or_above_the_return(
         assert reached.startswith(f"{threshold:g} {expected}")
         if expected == "at ":
             assert 0 < float(reached.split(" at ")[1]) < 2e6
+
+
+def test_merge_runs_puts_each_method_of_separate_runs_in_one_table(tmp_path, monkeypatch, capsys):
+    oracle = "experiments/results/ablations/maze3d-a-informed-entropy1e-2-lr3e-4-3e6"
+    import_ = "experiments/results/maze3d-a-import-3e6"
+    out = tmp_path / "merged"
+    monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(out), oracle, import_])
+    runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+    table = (out / "table.md").read_text().splitlines()
+    rows = {line.split(" | ")[0]: line for line in table[2:]}
+    for directory, label in ((oracle, "| Informed (oracle)"), (import_, "| IMPORT(β>0)")):
+        assert rows[label] in Path(directory, "table.md").read_text().splitlines()  # its own cell
+    assert (out / "curves.png").stat().st_size > 0
+    assert f"`{import_}` | 3,000,000" in (out / "sources.md").read_text()
+    monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(tmp_path / "twice"), import_, import_])
+    with pytest.raises(SystemExit, match="'import' is in two directories"):
+        runpy.run_path("experiments/merge_runs.py", run_name="__main__")

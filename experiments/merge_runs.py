@@ -1,0 +1,63 @@
+"""One table and one figure for methods trained in separate runs of one env:
+`python experiments/merge_runs.py OUT DIR...` writes OUT/table.md, OUT/curves.png and OUT/sources.md.
+
+Each DIR is a finished run directory (summary.json, curves.csv) of the same env and options; each
+method is taken from the one DIR that trained it. Every method keeps its own selected configuration
+and its own budget: the figure's x axis reaches the longest one, and sources.md lists each method's
+directory and budget.
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+from importjax.report import (
+    method_label,
+    plot_curves,
+    read_curves,
+    results_title,
+    table_markdown,
+    write_atomic,
+)
+
+
+def merge(directories: list[Path]) -> tuple[dict, list[dict], list[str]]:
+    """The merged summary, curve rows and one sources line per method; refuses mixed envs or a method
+    trained in two of the directories."""
+    summary: dict | None = None
+    rows: list[dict] = []
+    sources: list[str] = []
+    for directory in directories:
+        part = json.loads((directory / "summary.json").read_text())
+        if summary is None:
+            summary = {**part, "methods": {}}
+        elif part["env"] != summary["env"]:
+            raise SystemExit(f"merge_runs.py: error: {directory}: env {part['env']} is not {summary['env']}")
+        for method, entry in part["methods"].items():
+            if method in summary["methods"]:
+                raise SystemExit(f"merge_runs.py: error: {directory}: {method!r} is in two directories")
+            summary["methods"][method] = entry
+            sources.append(f"| {method_label(method)} | `{directory}` | {part['total_env_steps']:,} |")
+        summary["total_env_steps"] = max(summary["total_env_steps"], part["total_env_steps"])
+        summary["num_seeds"] = max(summary["num_seeds"], part["num_seeds"])
+        rows += read_curves(directory / "curves.csv")
+    return summary, rows, sources
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out", type=Path)
+    parser.add_argument("directories", type=Path, nargs="+")
+    args = parser.parse_args()
+    summary, rows, sources = merge(args.directories)
+    title = results_title(summary, rows)
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_atomic(args.out / "table.md", table_markdown({title: summary}))
+    plot_curves(args.out / "curves.png", summary, rows, title)
+    header = "| method | run directory | env steps per run |\n|---|---|---|\n"
+    write_atomic(args.out / "sources.md", header + "\n".join(sources) + "\n")
+    print((args.out / "table.md").read_text(), end="")
+
+
+if __name__ == "__main__":
+    main()
