@@ -3,7 +3,8 @@
     python benchmarks/compile_times.py --preset table1 [--methods ts] [--settings 2] [--belief mean]
         [--evaluation off] [--xla-option NAME=VALUE ...]
 lowers and compiles each group's chunk program (the quick grid, 3 seeds, an evaluation every 10
-updates) as the sweep does, with the persistent cache off, and prints one JSON line per program.
+updates) as the sweep does, with the persistent cache off, and prints one JSON line per program: the
+times, and the size of the lowered program (StableHLO lines, while loops, threefry functions).
 `--belief mean` replaces TS's Beta sample by the Beta's mean, so the difference is the sampler's cost;
 `--evaluation off` replaces the evaluation by a constant, so the difference is the evaluation's cost.
 """
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import time
 
 import jax
@@ -63,6 +65,7 @@ def main() -> None:
             started = time.perf_counter()
             lowered = run.lower()
             traced = time.perf_counter()
+            text = lowered.as_text()
             lowered.compile()
             compiled = time.perf_counter()
             row = {
@@ -75,6 +78,9 @@ def main() -> None:
                 "lower_s": round(traced - started, 2),
                 "compile_s": round(compiled - traced, 2),
                 "total_s": round(compiled - started, 2),
+                "stablehlo_lines": text.count("\n"),
+                "while_loops": text.count("stablehlo.while"),
+                "threefry_functions": len(re.findall(r"func\.func private @threefry2x32", text)),
             }
             print(json.dumps(row), flush=True)
         jax.clear_caches()
