@@ -1,6 +1,6 @@
 """How maze episodes end, per method: right goal, wrong goal, or time out, and how often the sign is seen.
 
-    python experiments/maze_outcomes.py RUN_DIR [--episodes 1000] [--policy informed]
+    python experiments/maze_outcomes.py RUN_DIR [--episodes 1000] [--policy informed] [--per-seed]
 
 RUN_DIR is a maze2d/maze3d run directory (a `sweep`, or one setting of a `reproduce`), finished or not:
 the latest checkpoint is read and each run's best-validation parameters act on test episodes with the
@@ -10,7 +10,8 @@ selected configuration) and writes it to RUN_DIR/outcomes.md.
 
 `--policy informed` instead lets the informed policy π_μ of each method that has one (IMPORT, TS, the
 oracle; it is told μ) act with the runs' latest parameters, and writes RUN_DIR/outcomes-informed.md:
-whether the part of IMPORT that sees μ has learnt the maze when π_H has not.
+whether the part of IMPORT that sees μ has learnt the maze when π_H has not. `--per-seed` adds a row per
+seed under each method's mean, for when a mean of 0.3 is one seed that solves the maze and two that do not.
 """
 
 from __future__ import annotations
@@ -56,11 +57,18 @@ def outcomes(run, episodes: int, informed: bool = False) -> np.ndarray:
     return np.asarray(jax.jit(jax.vmap(one_run))(params, run.hparams, keys))
 
 
+def outcome_row(label: str, fractions: np.ndarray, runs: int) -> str:
+    """One Markdown row: the four fractions as percentages, and how many runs they average."""
+    cells = " | ".join(f"{100 * m:.0f} %" for m in fractions)
+    return f"| {label} | {cells} | {runs} |"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--policy", choices=["test", "informed"], default="test")
+    parser.add_argument("--per-seed", action="store_true", help="a row per seed under each method's mean")
     args = parser.parse_args()
     sweep = Sweep.create(read_spec(args.run_dir))
     restore_partial(args.run_dir, sweep)
@@ -78,8 +86,9 @@ def main() -> None:
             continue  # this group holds other configurations than the selected one
         first = run.group.config_indices.index(best) * run.num_seeds
         fractions = outcomes(run, args.episodes, informed)[first : first + run.num_seeds]
-        cells = " | ".join(f"{100 * m:.0f} %" for m in fractions.mean(0))
-        rows.append(f"| {method_label(name)} | {cells} | {run.num_seeds} |")
+        rows.append(outcome_row(method_label(name), fractions.mean(0), run.num_seeds))
+        if args.per_seed:
+            rows += [outcome_row(f"seed {seed}", row, 1) for seed, row in enumerate(fractions)]
     table = "\n".join(rows) + "\n"
     write_atomic(args.run_dir / ("outcomes-informed.md" if informed else "outcomes.md"), table)
     print(table)

@@ -36,15 +36,21 @@ def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys
         ]
     )
     capsys.readouterr()
-    for extra, name in (([], "outcomes.md"), (["--policy", "informed"], "outcomes-informed.md")):
+    cases = (
+        ([], "outcomes.md", ["| IMPORT(β>0)"]),
+        (["--policy", "informed"], "outcomes-informed.md", ["| IMPORT(β>0)"]),
+        (["--per-seed"], "outcomes.md", ["| IMPORT(β>0)", "| seed 0"]),
+    )
+    for extra, name, labels in cases:
         monkeypatch.setattr(sys, "argv", ["maze_outcomes.py", str(out), "--episodes", "50", *extra])
         runpy.run_path("experiments/maze_outcomes.py", run_name="__main__")
         lines = (out / name).read_text().splitlines()
-        assert [line.split(" | ")[0] for line in lines[2:]] == ["| IMPORT(β>0)"]
+        assert [line.split(" | ")[0] for line in lines[2:]] == labels
         for line in lines[2:]:
             right, wrong, timeout, saw_sign = (float(c.strip(" %")) for c in line.split(" | ")[1:5])
             assert abs(right + wrong + timeout - 100) <= 2  # each episode ends one way (rounding)
             assert 0 <= saw_sign <= 100
+    assert lines[2].split(" | ")[1:5] == lines[3].split(" | ")[1:5]  # one seed: its row is the mean
 
 
 def test_every_committed_result_rerenders_byte_identically(tmp_path, capsys):
