@@ -5,6 +5,10 @@ Each DIR is a finished run directory (summary.json, curves.csv) of the same env 
 method is taken from the one DIR that trained it. Every method keeps its own selected configuration
 and its own budget: the figure's x axis reaches the longest one, and sources.md lists each method's
 directory and budget.
+
+`--until S` compares the methods at a common budget: each run keeps its evaluations up to the first
+one at or past S env steps and the paper's selection is made again on them, so a run still going (its
+`partial/` results) can stand beside finished ones. A run that has not reached S is refused.
 """
 
 import argparse
@@ -19,9 +23,32 @@ from importjax.report import (
     table_markdown,
     write_atomic,
 )
+from importjax.results import SweepResult, config_label, method_result_from_rows
 
 
-def merge(directories: list[Path]) -> tuple[dict, list[dict], list[str]]:
+def until(directory: Path, part: dict, rows: list[dict], env_steps: int) -> tuple[dict, list[dict]]:
+    """A run's summary and curve rows as if it had stopped at its first evaluation at or past
+    `env_steps` env steps."""
+    stops: dict[tuple, float] = {}
+    for row in rows:
+        run = (row["method"], row["config"], row["seed"])
+        past = row["env_steps"] if row["env_steps"] >= env_steps else float("inf")
+        stops[run] = min(stops.get(run, past), past)
+    for (method, config, seed), stop in stops.items():
+        if stop == float("inf"):
+            raise SystemExit(
+                f"merge_runs.py: error: {directory}: {method} seed {seed} ({config}) has not reached "
+                f"--until {env_steps:,} env steps"
+            )
+    rows = [row for row in rows if row["env_steps"] <= stops[row["method"], row["config"], row["seed"]]]
+    methods = {}
+    for method, entry in part["methods"].items():
+        diverged = {config_label(config) for config in entry["diverged_configs"]}
+        methods[method] = method_result_from_rows(method, rows, part["num_seeds"], diverged)
+    return SweepResult(part["env"], env_steps, part["num_seeds"], methods).summary(), rows
+
+
+def merge(directories: list[Path], env_steps: int | None = None) -> tuple[dict, list[dict], list[str]]:
     """The merged summary, curve rows and one sources line per method; refuses mixed envs or a method
     trained in two of the directories."""
     summary: dict | None = None
@@ -29,6 +56,9 @@ def merge(directories: list[Path]) -> tuple[dict, list[dict], list[str]]:
     sources: list[str] = []
     for directory in directories:
         part = json.loads((directory / "summary.json").read_text())
+        part_rows = read_curves(directory / "curves.csv")
+        if env_steps is not None:
+            part, part_rows = until(directory, part, part_rows, env_steps)
         if summary is None:
             summary = {**part, "methods": {}}
         elif part["env"] != summary["env"]:
@@ -40,7 +70,7 @@ def merge(directories: list[Path]) -> tuple[dict, list[dict], list[str]]:
             sources.append(f"| {method_label(method)} | `{directory}` | {part['total_env_steps']:,} |")
         summary["total_env_steps"] = max(summary["total_env_steps"], part["total_env_steps"])
         summary["num_seeds"] = max(summary["num_seeds"], part["num_seeds"])
-        rows += read_curves(directory / "curves.csv")
+        rows += part_rows
     return summary, rows, sources
 
 
@@ -48,8 +78,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path)
     parser.add_argument("directories", type=Path, nargs="+")
+    parser.add_argument("--until", type=int, metavar="ENV_STEPS", help="compare at this common budget")
     args = parser.parse_args()
-    summary, rows, sources = merge(args.directories)
+    summary, rows, sources = merge(args.directories, args.until)
     title = results_title(summary, rows)
     args.out.mkdir(parents=True, exist_ok=True)
     write_atomic(args.out / "table.md", table_markdown({title: summary}))

@@ -83,6 +83,40 @@ def config_label(config: dict[str, Any]) -> str:
     return ",".join(f"{k}={v:g}" for k, v in sorted(config.items()))
 
 
+def parse_config_label(label: str) -> dict[str, int | float]:
+    """The configuration `config_label` wrote (its keys sorted, integral values as ints)."""
+    config: dict[str, int | float] = {}
+    for item in label.split(","):
+        key, value = item.split("=")
+        config[key] = int(value) if value.lstrip("-").isdigit() else float(value)
+    return config
+
+
+def method_result_from_rows(
+    method: str, rows: list[dict[str, Any]], seeds: int, diverged_labels: set[str]
+) -> MethodResult:
+    """A method's (C, S, E) records rebuilt from its `curves.csv` rows, configurations in their order
+    there; every seed of a configuration in `diverged_labels` counts as diverged."""
+    runs: dict[str, dict[int, list[dict[str, Any]]]] = {}
+    for row in rows:
+        if row["method"] == method:
+            runs.setdefault(row["config"], {}).setdefault(row["seed"], []).append(row)
+    labels = list(runs)
+    num_evals = max((len(records) for by_seed in runs.values() for records in by_seed.values()), default=0)
+    shape = (len(labels), seeds, num_evals)
+    arrays = {field: np.zeros(shape) for field in ("env_steps", "val_return", "test_return")}
+    valid = np.zeros(shape, bool)
+    for c, label in enumerate(labels):
+        for seed, records in runs[label].items():
+            for e, record in enumerate(sorted(records, key=lambda record: record["env_steps"])):
+                for field in arrays:
+                    arrays[field][c, seed, e] = record[field]
+                valid[c, seed, e] = True
+    diverged = np.array([[label in diverged_labels] * seeds for label in labels], bool).reshape(-1, seeds)
+    configs = [parse_config_label(label) for label in labels]
+    return MethodResult(method, configs, valid=valid, diverged=diverged, **arrays)
+
+
 def _finite_or_none(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 

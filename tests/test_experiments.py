@@ -141,3 +141,23 @@ def test_merge_runs_puts_each_method_of_separate_runs_in_one_table(tmp_path, mon
     monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(tmp_path / "twice"), import_, import_])
     with pytest.raises(SystemExit, match="'import' is in two directories"):
         runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+
+
+def test_merge_runs_until_a_common_budget_selects_as_the_shorter_run_did(tmp_path, monkeypatch, capsys):
+    """IMPORT's 6e6 run cut at 3e6 gives the table of the 3e6 run whose records it repeats."""
+    longer, shorter = (
+        "experiments/results/maze3d-a-import-6e6-partial",
+        "experiments/results/maze3d-a-import-3e6",
+    )
+    out = tmp_path / "at-3e6"
+    monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(out), longer, "--until", "3000000"])
+    runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+    assert (out / "table.md").read_text().splitlines()[2:] == Path(
+        shorter, "table.md"
+    ).read_text().splitlines()[2:]
+    assert f"`{longer}` | 3,000,000" in (out / "sources.md").read_text()
+    monkeypatch.setattr(
+        sys, "argv", ["merge_runs.py", str(tmp_path / "beyond"), longer, "--until", "7000000"]
+    )
+    with pytest.raises(SystemExit, match="seed 0 .* has not reached --until 7,000,000 env steps"):
+        runpy.run_path("experiments/merge_runs.py", run_name="__main__")
