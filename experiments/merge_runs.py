@@ -1,5 +1,6 @@
 """One table and one figure for methods trained in separate runs of one env:
-`python experiments/merge_runs.py OUT DIR...` writes OUT/table.md, OUT/curves.png and OUT/sources.md.
+`python experiments/merge_runs.py OUT DIR...` writes OUT/table.md, OUT/curves.png and OUT/sources.md,
+and the merged OUT/summary.json and OUT/curves.csv that `import_cells.py` reads.
 
 Each DIR is a finished run directory (summary.json, curves.csv) of the same env and options; each
 method is taken from the one DIR that trained it. Every method keeps its own selected configuration
@@ -16,12 +17,14 @@ import json
 from pathlib import Path
 
 from importjax.report import (
+    curves_csv,
     method_label,
     plot_curves,
     read_curves,
     results_title,
     table_markdown,
     write_atomic,
+    write_json,
 )
 from importjax.results import SweepResult, config_label, method_result_from_rows
 
@@ -82,7 +85,11 @@ def main() -> None:
     args = parser.parse_args()
     summary, rows, sources = merge(args.directories, args.until)
     title = results_title(summary, rows)
+    if args.until is not None:
+        title += f", at {args.until:,} env steps per run"
     args.out.mkdir(parents=True, exist_ok=True)
+    write_json(args.out / "summary.json", summary)
+    write_atomic(args.out / "curves.csv", curves_csv(rows))
     write_atomic(args.out / "table.md", table_markdown({title: summary}))
     plot_curves(args.out / "curves.png", summary, rows, title)
     header = "| method | run directory | env steps per run |\n|---|---|---|\n"

@@ -152,9 +152,14 @@ def test_merge_runs_until_a_common_budget_selects_as_the_shorter_run_did(tmp_pat
     out = tmp_path / "at-3e6"
     monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(out), longer, "--until", "3000000"])
     runpy.run_path("experiments/merge_runs.py", run_name="__main__")
-    assert (out / "table.md").read_text().splitlines()[2:] == Path(
-        shorter, "table.md"
-    ).read_text().splitlines()[2:]
+    title, *table = (out / "table.md").read_text().splitlines()
+    assert table[1:] == Path(shorter, "table.md").read_text().splitlines()[2:]
+    assert title.endswith("at 3,000,000 env steps per run |")
+    merged = json.loads((out / "summary.json").read_text())["methods"]["import"]
+    assert (
+        merged["test_return_mean"]
+        == json.loads(Path(shorter, "summary.json").read_text())["methods"]["import"]["test_return_mean"]
+    )
     assert f"`{longer}` | 3,000,000" in (out / "sources.md").read_text()
     monkeypatch.setattr(
         sys, "argv", ["merge_runs.py", str(tmp_path / "beyond"), longer, "--until", "7000000"]
