@@ -1,11 +1,13 @@
 """The experiment scripts on a tiny run directory."""
 
+import csv
 import json
 import runpy
 import shutil
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from importjax.cli import main
@@ -166,3 +168,43 @@ def test_merge_runs_until_a_common_budget_selects_as_the_shorter_run_did(tmp_pat
     )
     with pytest.raises(SystemExit, match="seed 0 .* has not reached --until 7,000,000 env steps"):
         runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+
+
+def test_informed_curve_reads_every_copy_and_the_latest_as_maze_outcomes(tmp_path, monkeypatch, capsys):
+    out, copies = tmp_path / "maze", tmp_path / "copies"
+    argv = ["sweep", "--env", "maze2d", "--methods", "import", "--seeds", "2"]
+    argv += ["--grid", "episodes_per_update=4", "--total-env-steps", "3200"]
+    argv += ["--eval-every", "2", "--evals-per-chunk", "2", "--eval-episodes", "10"]
+    main([*argv, "--out", str(out), "--quiet"])
+    shutil.copytree(out / "checkpoints", copies)  # the two newest chunks
+    monkeypatch.syspath_prepend("experiments")
+    argv = ["maze_outcomes.py", str(out), "--episodes", "40", "--policy", "informed"]
+    monkeypatch.setattr(sys, "argv", argv)
+    runpy.run_path("experiments/maze_outcomes.py", run_name="__main__")
+    monkeypatch.setattr(sys, "argv", ["informed_curve.py", str(out), str(copies), "--episodes", "40"])
+    runpy.run_path("experiments/informed_curve.py", run_name="__main__")
+    capsys.readouterr()
+    rows = list(csv.DictReader((out / "informed-curve.csv").open()))
+    assert [(row["method"], row["seed"]) for row in rows] == [("import", "0"), ("import", "1")] * 2
+    earlier, latest = rows[:2], rows[2:]
+    for before, after in zip(earlier, latest, strict=True):
+        assert 0 < int(before["updates"]) < int(after["updates"])
+        assert int(before["env_steps"]) < int(after["env_steps"])
+    for row in rows:
+        right, wrong, time_out = (float(row[k]) for k in ("right_goal", "wrong_goal", "time_out"))
+        assert abs(right + wrong + time_out - 1) < 1e-6
+        assert abs(float(row["return"]) - (right - wrong)) < 2e-3
+    mean_row = (out / "outcomes-informed.md").read_text().splitlines()[2]
+    expected = [float(c.strip(" %")) for c in mean_row.split(" | ")[1:4]]
+    fields = ("right_goal", "wrong_goal", "time_out")
+    measured = [100 * np.mean([float(row[k]) for row in latest]) for k in fields]
+    assert np.allclose(measured, expected, atol=0.51)  # the latest copy is what maze_outcomes reads
+    for directory in (out, "experiments/results/maze3d-b-oracle-3e6-partial"):
+        monkeypatch.setattr(sys, "argv", ["informed_speed.py", "-1", str(directory)])
+        runpy.run_path("experiments/informed_speed.py", run_name="__main__")
+    table = capsys.readouterr().out.splitlines()
+    first = [int(row["updates"]) * 2 for row in earlier]  # λ·M = 2 π_μ episodes per update
+    assert table[2].startswith("| import |") and table[2].count(";") == 1
+    assert [int(cell.split(" (")[0]) for cell in table[2].split(" | ")[2].split("; ")] == first
+    assert table[5].startswith("| informed | entropy_coef=0.01, lr=0.0003, episodes_per_update=4 |")
+    assert table[5].split(" | ")[2].startswith("100 (")  # 25 updates × 4 episodes, the first evaluation
