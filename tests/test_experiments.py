@@ -208,3 +208,35 @@ def test_informed_curve_reads_every_copy_and_the_latest_as_maze_outcomes(tmp_pat
     assert [int(cell.split(" (")[0]) for cell in table[2].split(" | ")[2].split("; ")] == first
     assert table[5].startswith("| informed | entropy_coef=0.01, lr=0.0003, episodes_per_update=4 |")
     assert table[5].split(" | ")[2].startswith("100 (")  # 25 updates × 4 episodes, the first evaluation
+
+
+def test_head_ablation_stops_term_a_at_the_policy_head(monkeypatch):
+    import jax
+    import jax.numpy as jnp
+
+    from importjax.config import HParams, Shape
+    from importjax.methods import METHODS
+    from importjax.problems import make_problem
+
+    with monkeypatch.context():  # the registration is undone after the test
+        monkeypatch.setattr("importjax.methods.METHODS", dict(METHODS))
+        cls = runpy.run_path("experiments/head_ablation.py")["ImportHeadFromInformed"]
+    shape = Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4, informed_fraction=0.5)
+    problem = make_problem("maze2d", {"max_steps_in_episode": 10})
+    norms = {}
+    for name, method in (("import", METHODS["import"](problem, shape)), ("ablation", cls(problem, shape))):
+        params = method.init(jax.random.PRNGKey(0))
+        terms = jax.jacrev(lambda p, m=method: m.loss_terms(p, HParams(), jax.random.PRNGKey(3))[0])(params)
+        norms[name] = {
+            term: {
+                group: float(sum(jnp.abs(x).sum() for x in jax.tree.leaves(g))) for group, g in grads.items()
+            }
+            for term, grads in terms.items()
+        }
+    history, informed = "history_policy_gradient", "informed_policy_gradient"
+    assert norms["import"][history]["policy_head"] > 0  # IMPORT: term A trains φ
+    assert norms["ablation"][history]["policy_head"] == 0.0  # the ablation: it does not
+    assert (
+        norms["ablation"][history]["history_encoder"] > 0 and norms["ablation"][informed]["policy_head"] > 0
+    )
+    assert norms["ablation"][informed] == norms["import"][informed]  # π_μ's term is IMPORT's
