@@ -1,15 +1,20 @@
 """An ablation of IMPORT: the shared policy head φ trained by π_μ alone (term A stops at φ).
 
     python experiments/head_ablation.py sweep --methods import-head-from-informed [SWEEP OPTIONS]
+    python experiments/head_ablation.py experiments/informed_curve.py RUN_DIR COPIES_DIR
 
 Registers the method `import-head-from-informed`, then runs importjax's CLI with the arguments given
-(`sweep`, `resume`, `report`). The method is IMPORT, except that π_H reads φ through a stop-gradient:
-term A trains the GRU and f_H but not φ, so φ learns from π_μ's episodes only, as the oracle's does.
-It measures how much sharing φ with π_H slows π_μ (REPRODUCTION.md, "IMPORT's π_μ learns slower
-than the oracle").
+(`sweep`, `resume`, `report`), or, where the first argument is a script, that script. The method is
+IMPORT, except that π_H reads φ through a stop-gradient: term A trains the GRU and f_H but not φ, so φ
+learns from π_μ's episodes only, as the oracle's does. It measures how much sharing φ with π_H slows
+π_μ (REPRODUCTION.md, "IMPORT's π_μ learns slower than the oracle").
 """
 
 from __future__ import annotations
+
+import runpy
+import sys
+from pathlib import Path
 
 import jax
 
@@ -32,4 +37,9 @@ class ImportHeadFromInformed(Import):
 METHODS[ImportHeadFromInformed.name] = ImportHeadFromInformed
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 1 and sys.argv[1].endswith(".py"):
+        sys.argv = sys.argv[1:]
+        sys.path.insert(0, str(Path(sys.argv[0]).resolve().parent))
+        runpy.run_path(sys.argv[0], run_name="__main__")
+    else:
+        main()
