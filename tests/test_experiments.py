@@ -7,10 +7,15 @@ import shutil
 import sys
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from importjax.cli import main
+from importjax.config import HParams, Shape
+from importjax.methods import METHODS
+from importjax.problems import make_problem
 
 
 def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys):
@@ -211,13 +216,6 @@ def test_informed_curve_reads_every_copy_and_the_latest_as_maze_outcomes(tmp_pat
 
 
 def test_head_ablation_stops_term_a_at_the_policy_head(monkeypatch):
-    import jax
-    import jax.numpy as jnp
-
-    from importjax.config import HParams, Shape
-    from importjax.methods import METHODS
-    from importjax.problems import make_problem
-
     with monkeypatch.context():  # the registration is undone after the test
         monkeypatch.setattr("importjax.methods.METHODS", dict(METHODS))
         cls = runpy.run_path("experiments/head_ablation.py")["ImportHeadFromInformed"]
