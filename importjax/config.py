@@ -67,6 +67,8 @@ GRID_KEYS = VALUE_KEYS + SHAPE_KEYS
 INTEGER_SHAPE_KEYS = ("hidden_size", "task_embedding_size", "episodes_per_update", "return_steps")
 # Keys a configuration shows (in summary.json and curves.csv) only when the grid names them.
 OPTIONAL_KEYS = ("return_steps", "reward_scale")
+# Keys that act only through the critic: REINFORCE (no critic) neither crosses nor shows them.
+CRITIC_KEYS = ("critic_coef", "return_steps")
 
 
 def split_config(config: dict[str, Any]) -> tuple[dict[str, Any], Shape]:

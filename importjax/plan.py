@@ -6,7 +6,7 @@ import dataclasses
 import itertools
 from collections.abc import Mapping, Sequence
 
-from importjax.config import OPTIONAL_KEYS, HParams, Shape, split_config
+from importjax.config import CRITIC_KEYS, OPTIONAL_KEYS, HParams, Shape, split_config
 from importjax.methods import METHODS, Method
 from importjax.problems import Problem
 
@@ -40,10 +40,13 @@ class MethodPlan:
 def method_configs(
     method: type[Method], problem: Problem, grid: Mapping[str, Sequence[float]]
 ) -> list[Config]:
-    """The method's configurations: the grid's keys that matter to it, crossed; defaults elsewhere."""
+    """The method's configurations: the grid's keys that matter to it (and to the algorithm: REINFORCE
+    has no critic), crossed; defaults elsewhere."""
     defaults = {**dataclasses.asdict(HParams()), **dataclasses.asdict(problem.shape())}
     grid = {**{k: v for k, v in method.default_grid.items() if k not in grid}, **grid}
     keys = (*method.value_keys, *method.shape_keys)
+    if not problem.use_critic:
+        keys = tuple(k for k in keys if k not in CRITIC_KEYS)
     relevant = [k for k in keys if k in grid and k not in method.fixed_values]
     configs = []
     for combo in itertools.product(*(grid[k] for k in relevant)):

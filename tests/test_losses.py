@@ -69,3 +69,17 @@ def test_reward_scale_is_a_grid_key_shown_only_when_named():
     configs = method_configs(METHODS["informed"], problem, {"reward_scale": [0.1, 1.0]})
     assert [c.shown["reward_scale"] for c in configs] == [0.1, 1.0]
     assert [c.values["reward_scale"] for c in configs] == [0.1, 1.0]
+
+
+def test_reinforce_neither_crosses_nor_shows_the_critic_keys():
+    from importjax.methods import METHODS
+    from importjax.plan import method_configs
+    from importjax.problems import make_problem
+
+    grid = {"critic_coef": [1.0, 0.1, 0.01], "return_steps": [0, 5], "lr": [1e-3, 3e-3]}
+    reinforce = method_configs(METHODS["import"], make_problem("maze2d"), grid)
+    assert [c.shown["lr"] for c in reinforce] == [1e-3, 3e-3]  # 2 configurations, not 12
+    assert all("critic_coef" not in c.shown and "return_steps" not in c.shown for c in reinforce)
+    assert {c.shape.return_steps for c in reinforce} == {0}
+    a2c = method_configs(METHODS["import"], make_problem("maze2d", algorithm="a2c"), grid)
+    assert len(a2c) == 12 and {c.shown["critic_coef"] for c in a2c} == {1.0, 0.1, 0.01}
