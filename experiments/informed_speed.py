@@ -39,17 +39,29 @@ def evaluations(directory: Path) -> dict[tuple[str, str, str], list[tuple[int, i
             runs[row["method"], row["config"], row["seed"]].append(entry)
         return runs
     sweep = Sweep.create(read_spec(directory), check_memory=False)
-    eval_every = {  # per configuration: the sweep's default interval depends on M
-        config_label(sweep.plans[name].configs[index]): run.trainer.eval_every
+    intervals = [  # per configuration: the sweep's default interval depends on M
+        (sweep.plans[name].configs[index], run.trainer.eval_every)
         for name, run in sweep.group_runs
         for index in run.group.config_indices
-    }
+    ]
+
+    def eval_every(label: str) -> int:
+        """The interval of the configuration `label` names; an older curves.csv may also show keys
+        that this version leaves out (`critic_coef` under REINFORCE)."""
+        values = parse_config_label(label)
+        for shown, every in intervals:
+            if shown.keys() <= values.keys() and config_label(
+                {key: values[key] for key in shown}
+            ) == config_label(shown):
+                return every
+        raise KeyError(f"{directory}: no configuration of config.json is {label}")
+
     for row in csv.DictReader((directory / "curves.csv").open()):
         if row["method"] != "informed":
             continue
         run = runs[row["method"], row["config"], row["seed"]]
         run.append(
-            (eval_every[row["config"]] * (len(run) + 1), int(row["env_steps"]), float(row["test_return"]))
+            (eval_every(row["config"]) * (len(run) + 1), int(row["env_steps"]), float(row["test_return"]))
         )
     return runs
 
