@@ -43,7 +43,7 @@ from importjax.reproduction import render_reproduction, slug
 from importjax.reproduction import reproduce as run_reproduction
 from importjax.runs import (
     PARTIAL,
-    extend_budget,
+    extended_config,
     prepare_directory,
     read_config,
     read_curves_file,
@@ -108,6 +108,8 @@ def parse_options(items: tuple[str, ...], field: str) -> dict[str, Any]:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise SweepError(f"{field}: got {item!r}, allowed: KEY=VALUE")
+        if key in options:
+            raise SweepError(f"{field}: {key!r} given twice; allowed: each key once")
         options[key] = parse_value(value)
     return options
 
@@ -123,6 +125,8 @@ def parse_grid(items: tuple[str, ...]) -> dict[str, list[float]]:
         for v in parsed:
             if isinstance(v, str) or not math.isfinite(v):
                 raise SweepError(f"grid.{key}: got {v!r}, allowed: finite numbers")
+        if key in grid:
+            raise SweepError(f"--grid: {key!r} given twice; allowed: each key once, with all its values")
         grid[key] = parsed
     return grid
 
@@ -182,8 +186,9 @@ class TensorBoard:
             self.writer.close()
 
 
-def _driver(checkpoint_every: int, quiet: bool, tensorboard: bool):
-    """Runs one sweep in its directory with a progress bar and TensorBoard as asked."""
+def _driver(checkpoint_every: int, quiet: bool, tensorboard: bool, extension: dict | None = None):
+    """Runs one sweep in its directory with a progress bar and TensorBoard as asked (`extension`: see
+    `run_sweep`)."""
 
     def run(sweep: Sweep, out: Path, config: dict, resume: bool, title: str, hint: str | None = "") -> None:
         callbacks = ([] if quiet else [Progress(sweep.total_env_steps, title)]) + (
@@ -196,7 +201,10 @@ def _driver(checkpoint_every: int, quiet: bool, tensorboard: bool):
                 callback(sweep, chunk, elapsed)
 
         try:
-            run_sweep(sweep, out, config, resume, checkpoint_every, progress, title, resume_hint=hint)
+            run_sweep(
+                sweep, out, config, resume, checkpoint_every, progress, title, resume_hint=hint,
+                extension=extension,
+            )  # fmt: skip
         finally:
             for callback in callbacks:
                 callback.close()
@@ -352,8 +360,7 @@ def resume(
     """
     group.join()
     check_positive_int("--checkpoint-every", checkpoint_every)
-    if total_env_steps is not None:
-        extend_budget(directory, total_env_steps)
+    extension = None if total_env_steps is None else extended_config(directory, total_env_steps)
     config = read_config(directory)
     if read_reproduction(directory) is not None:
         reproduce(
@@ -361,14 +368,16 @@ def resume(
             config.get("eval_every", 10), directory, True, checkpoint_every, quiet, tensorboard,
         )  # fmt: skip
         return
-    if (directory / "summary.json").is_file():
+    if extension is None and (directory / "summary.json").is_file():
         raise SweepError(
             f"directory: {str(directory)!r} has finished (summary.json); allowed: an unfinished run"
         )
-    spec = read_spec(directory)
     prepare_directory(directory, config, resume=True)
+    spec = read_spec(directory) if extension is None else SweepSpec.from_json(extension)
+    config = extension or config
     title = config.get("setting") or env_title({"name": spec.env, **spec.env_options})
-    _driver(checkpoint_every, quiet, tensorboard)(Sweep.create(spec), directory, config, True, title)
+    driver = _driver(checkpoint_every, quiet, tensorboard, extension)
+    driver(Sweep.create(spec), directory, config, True, title)
     print_results(directory)
 
 
@@ -428,11 +437,25 @@ def enable_compilation_cache() -> None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
+LIST_FLAGS = ("--methods", "--grid", "--env-option")  # flags taking several values
+
+
+def check_given_once(argv: list[str]) -> None:
+    """Refuse a list flag given twice: the parser would keep only its last values."""
+    names = [arg.partition("=")[0].replace("_", "-") for arg in argv if arg.startswith("--")]
+    for flag in LIST_FLAGS:
+        if names.count(flag) > 1:
+            given = names.count(flag)
+            raise SweepError(f"{flag}: given {given} times; allowed: once, followed by all its values")
+
+
 def one_line(usage_error: str) -> str:
     """tyro's boxed usage error as one line: its message, without the box and the help text."""
-    lines = [line.strip(" │╭╮╰╯─") for line in usage_error.splitlines()]
-    lines = [line for line in lines if line]
-    message = next((line for line in lines[1:] if not line.startswith("For full helptext")), lines[0])
+    lines = [line.strip(" │╭╮╰╯─") for line in usage_error.splitlines()]  # a rule or a gap: ""
+    title, body = (lines[0], lines[1:]) if lines else ("", [])
+    start = next((i for i, line in enumerate(body) if line), len(body))
+    end = next((i for i in range(start, len(body)) if not body[i]), len(body))
+    message = " ".join(body[start:end]) or title  # the first paragraph, however the box wrapped it
     return f"importjax: error: {message} (see importjax --help)"
 
 
@@ -454,6 +477,7 @@ def main(argv: list[str] | None = None) -> None:
 
     commands = {"sweep": sweep, "reproduce": reproduce, "resume": resume, "report": report, "plot": plot}
     try:
+        check_given_once(sys.argv[1:] if argv is None else argv)
         sys.stderr = parsing  # tyro's usage errors are boxed over many lines: keep them for one_line
         try:
             tyro.extras.subcommand_cli_from_dict(

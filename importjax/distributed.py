@@ -111,11 +111,15 @@ class ProcessGroup:
         joins nothing), read before the rest of the command line is parsed."""
         if not argv or argv[0] not in GROUP_COMMANDS or {"-h", "--help"} & set(argv):
             return None
-        parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+        parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False, exit_on_error=False)
         parser.add_argument("--distributed", action="store_true")
         for option in ENVIRONMENT:
             parser.add_argument("--" + option.replace("_", "-"))
-        known = vars(parser.parse_known_args(argv[1:])[0])
+        try:
+            known = vars(parser.parse_known_args(argv[1:])[0])
+        except argparse.ArgumentError as error:
+            name = error.argument_name
+            raise ProcessGroupError(f"{name}: {error.message}; allowed: {name} VALUE") from None
         for option in ("num_processes", "process_id"):
             if known[option] is not None:
                 known[option] = _integer("--" + option.replace("_", "-"), known[option])

@@ -53,6 +53,22 @@ def read_summary(path: Path) -> dict[str, Any]:
     methods = summary.get("methods")
     if not isinstance(methods, dict) or not all(isinstance(m, dict) for m in methods.values()):
         raise RunDirectoryError(f"{path}: no 'methods' table; allowed: a summary.json importjax wrote")
+    number = (int, float, type(None))
+    wanted = {"env": dict, "total_env_steps": int}
+    entry_wanted = {
+        "best_config": (dict, type(None)), "test_return_mean": number, "test_return_std": number,
+        "val_return_best_mean": number, "diverged_configs": list,
+    }  # fmt: skip
+    fields = [(key, summary.get(key), kind) for key, kind in wanted.items()] + [
+        (f"methods.{method}.{key}", entry.get(key), kind)
+        for method, entry in methods.items()
+        for key, kind in entry_wanted.items()
+    ]
+    for field, value, kind in fields:
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise RunDirectoryError(
+                f"{path}: {field} is {json.dumps(value)[:40]}; allowed: a summary.json importjax wrote"
+            )
     return summary
 
 
@@ -85,7 +101,7 @@ def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
             raise SweepError(f"--resume: {str(out)!r} holds no {CONFIG_FILE}; allowed: a run directory")
         previous = read_json(saved)
         check_same_group(out, previous)
-        previous, config = (_normalised(_without_group(c)) for c in (previous, config))
+        previous, config = (_normalised(_sweep_options(c)) for c in (previous, config))
         if previous != config:
             changed = sorted(k for k in set(previous) | set(config) if previous.get(k) != config.get(k))
             raise SweepError(
@@ -123,8 +139,9 @@ def check_same_group(out: Path, saved: dict[str, Any]) -> None:
         )
 
 
-def _without_group(config: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in config.items() if k not in GROUP_KEYS}
+def _sweep_options(config: dict[str, Any]) -> dict[str, Any]:
+    """A config without where it ran and its budget history (neither is an option of the sweep)."""
+    return {k: v for k, v in config.items() if k not in (*GROUP_KEYS, "extended_from")}
 
 
 def _normalised(config: dict[str, Any]) -> dict[str, Any]:
@@ -193,15 +210,16 @@ def read_reproduction(directory: Path) -> dict[str, Any] | None:
 KEPT_IN_PLACE = (CONFIG_FILE, CHECKPOINTS, LOCK_FILE, "tensorboard")
 
 
-def extend_budget(directory: Path, total_env_steps: int) -> dict[str, Any]:
-    """Give every run of a sweep directory, finished or not, the larger budget `total_env_steps`.
+def extended_config(directory: Path, total_env_steps: int) -> dict[str, Any]:
+    """The config.json that gives every run of a sweep directory, finished or not, the larger budget
+    `total_env_steps`; nothing is written (`run_sweep(extension=...)` applies it once the latest
+    checkpoint has been restored).
 
-    Checked first (one line naming what is wrong, the directory unchanged): a sweep (not part of a
-    reproduction) with checkpoints and a fixed `eval_every`, and a budget above the old one. Then
-    config.json holds the new budget (and `extended_from` the old ones) and the results at the old
-    budget move to DIRECTORY/budget-OLD/; `resume` continues from the latest checkpoint. A run whose
-    old budget ended at an evaluation (episodes of fixed length, the budget a multiple of eval_every ×
-    episodes per update × T) continues exactly as a run made with the new budget would.
+    Checked (one line naming what is wrong): a sweep (not part of a reproduction) with checkpoints and
+    a fixed `eval_every`, and a budget above the old one. Applied, config.json holds the new budget (and
+    `extended_from` the old ones) and the results at the old budget move to DIRECTORY/budget-OLD/. A
+    run whose old budget ended at an evaluation (episodes of fixed length, the budget a multiple of
+    eval_every × episodes per update × T) continues exactly as a run made with the new budget would.
     """
     directory = Path(directory)
     config = read_config(directory)
@@ -228,18 +246,21 @@ def extend_budget(directory: Path, total_env_steps: int) -> dict[str, Any]:
         )
     extended = dataclasses.replace(spec, total_env_steps=total_env_steps)  # validates the new budget
     Sweep.create(extended)  # and that its plan fits in memory; nothing compiles
-    new_config = {**config, **extended.to_json(), "extended_from": [*config.get("extended_from", []), old]}
-    with writer_lock(directory):
-        kept = directory / f"budget-{old}"
-        moving = [
-            p for p in directory.iterdir() if p.name not in KEPT_IN_PLACE and not p.name.startswith("budget-")
-        ]
-        if moving:
-            kept.mkdir(exist_ok=True)
-        for path in moving:
-            path.rename(kept / path.name)
-        write_json(directory / CONFIG_FILE, new_config)
-    return new_config
+    return {**config, **extended.to_json(), "extended_from": [*config.get("extended_from", []), old]}
+
+
+def apply_extension(directory: Path, new_config: dict[str, Any]) -> None:
+    """Move the results at the old budget to DIRECTORY/budget-OLD/ and write `new_config` (from
+    `extended_config`); the caller holds the directory's writer lock."""
+    kept = directory / f"budget-{new_config['extended_from'][-1]}"
+    moving = [
+        p for p in directory.iterdir() if p.name not in KEPT_IN_PLACE and not p.name.startswith("budget-")
+    ]
+    if moving:
+        kept.mkdir(exist_ok=True)
+    for path in moving:
+        path.rename(kept / path.name)
+    write_json(directory / CONFIG_FILE, new_config)
 
 
 @contextlib.contextmanager
@@ -458,6 +479,7 @@ def run_sweep(
     title: str = "",
     stop_after: int | None = None,
     resume_hint: str | None = "",
+    extension: dict[str, Any] | None = None,
 ) -> SweepResult | None:
     """Run (or resume) `sweep` in `out`, checkpointing every `checkpoint_every` chunks.
 
@@ -465,8 +487,10 @@ def run_sweep(
     before its first checkpoint leaves nothing behind; one that fails later prints how to continue
     (`resume_hint`: "" for `importjax resume OUT`, None for nothing, when a caller says it). On the CPU
     backend a `Watchdog` ends a process that stops making progress. `stop_after` ends the process's
-    work after that many chunks (for tests of resume). In a process group every process calls this
-    with the same arguments; process 0 writes the files, all of them write the checkpoints.
+    work after that many chunks (for tests of resume). `extension` (from `extended_config`, with
+    resume) is applied once the latest checkpoint is restored, so a run that cannot continue is left as
+    it was. In a process group every process calls this with the same arguments; process 0 writes the
+    files, all of them write the checkpoints.
     """
     out = Path(out)
     hint = f"importjax resume {out}" if resume_hint == "" else resume_hint
@@ -488,6 +512,8 @@ def run_sweep(
             with peers, collective("training"):
                 sweep.start()
                 chunk = restore_latest(manager, sweep) if resume else 0
+                if extension is not None and primary():
+                    apply_extension(out, extension)
                 started = time.perf_counter()
                 with Watchdog(seconds, stalled) if seconds else contextlib.nullcontext():
                     while not sweep.done:

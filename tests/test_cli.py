@@ -75,7 +75,7 @@ def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path):
         assert (full / name).read_text() == (stopped / name).read_text()
 
 
-def test_a_larger_budget_continues_a_finished_run_as_a_run_made_with_it(tmp_path, capsys):
+def test_a_larger_budget_continues_a_finished_run_as_a_run_made_with_it(tmp_path, capsys, monkeypatch):
     direct, extended = tmp_path / "direct", tmp_path / "extended"
     run_cli("--total-env-steps", "2000", "--out", str(direct))
     # 600 steps: three evaluation periods of 5 updates × 4 episodes × 10 steps, ending inside a chunk of
@@ -89,7 +89,19 @@ def test_a_larger_budget_continues_a_finished_run_as_a_run_made_with_it(tmp_path
         err = capsys.readouterr().err
         assert "total" in err and "allowed" in err and len(err.strip().splitlines()) == 1
         assert (extended / "summary.json").read_text() == before
+    # A check that fails after the budget's (here in run_sweep) leaves the directory as it was.
+    files = {p.name: p.read_bytes() for p in extended.iterdir() if p.is_file()}
+    monkeypatch.setenv("IMPORTJAX_STALL_SECONDS", "abc")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["resume", str(extended), "--quiet", "--total-env-steps", "2000"])
+    assert exit_info.value.code == 2 and "IMPORTJAX_STALL_SECONDS" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in extended.iterdir() if p.is_file()} == files
+    assert not (extended / "budget-600").exists()
+    monkeypatch.delenv("IMPORTJAX_STALL_SECONDS")
     main(["resume", str(extended), "--quiet", "--total-env-steps", "2000"])
+    for name in ("summary.json", "curves.csv", "table.md"):
+        assert (direct / name).read_text() == (extended / name).read_text()
+    run_cli("--total-env-steps", "2000", "--out", str(extended), "--resume")  # the sweep's own options
     for name in ("summary.json", "curves.csv", "table.md"):
         assert (direct / name).read_text() == (extended / name).read_text()
     assert (extended / "budget-600" / "summary.json").read_text() == before
@@ -134,6 +146,12 @@ BAD_INPUT = [
     (["--env-option", "rho"], "--env-option"),
     (["--eval-every", "0"], "eval_every"),
     (["--checkpoint-every", "0"], "checkpoint-every"),
+    (["--grid", "lr=1e-3", "--grid", "entropy_coef=1e-2"], "--grid: given 2 times"),
+    (["--methods", "rnn", "--methods=ti"], "--methods: given 2 times"),
+    (["--env-option", "rho=0.1", "--env_option", "rho=0.2"], "--env-option: given 2 times"),
+    (["--grid", "lr=1e-3", "lr=3e-3"], "'lr' given twice"),
+    (["--env-option", "rho=0.1", "rho=0.2"], "'rho' given twice"),
+    (["--num-processes"], "--num-processes"),
 ]
 
 
@@ -155,6 +173,15 @@ def test_tyro_usage_errors_exit_2_without_traceback(tmp_path, capsys, args):
         main(["sweep", "--quiet", "--out", str(out), *args])
     assert exit_info.value.code == 2 and "Traceback" not in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_usage_error_keeps_its_whole_first_paragraph_however_narrow_the_terminal(capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "40")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["report"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and len(err.strip().splitlines()) == 1
+    assert "PATH" in err and "required" in err
 
 
 def test_existing_out_is_refused_and_left_intact(tmp_path, capsys):

@@ -232,11 +232,22 @@ def test_damaged_results_and_foreign_checkpoints_are_named_and_nothing_changes(t
     assert snapshot(out) == before
     done = tmp_path / "done"
     main(["sweep", "--methods", "import", *TINY, "--total-env-steps", "400", "--out", str(done)])
-    for name, damage in (("summary.json", '{"schema": 1}'), ("curves.csv", "method,seed\nimport,x\n")):
+    summary = json.loads((done / "summary.json").read_text())
+    no_env = {k: v for k, v in summary.items() if k != "env"}
+    text_mean = {**summary, "methods": {"import": {**summary["methods"]["import"], "test_return_mean": "x"}}}
+    damaged = [
+        ("summary.json", '{"schema": 1}'),
+        ("summary.json", '{"schema": 1, "methods": {"rnn": {}}}'),
+        ("summary.json", json.dumps(no_env)),
+        ("summary.json", json.dumps(text_mean)),
+        ("curves.csv", "method,seed\nimport,x\n"),
+    ]
+    for name, damage in damaged:
         kept = (done / name).read_bytes()
         (done / name).write_text(damage)
         before = snapshot(done)
-        refused(capsys, ["report", str(done)], name)
+        for command in ("report", "plot"):
+            refused(capsys, [command, str(done)], name)
         assert snapshot(done) == before
         (done / name).write_bytes(kept)
 
