@@ -27,6 +27,7 @@ from importjax.distributed import (
     ProcessGroupError,
     leave,
     primary,
+    primary_value,
 )
 from importjax.execution import configure_cpu_runtime
 from importjax.methods import METHODS
@@ -282,7 +283,10 @@ def sweep(
     )
     check_positive_int("--checkpoint-every", checkpoint_every)
     config = sweep_config(spec, command="sweep")
-    out = prepare_directory(out or Path("runs") / f"{env}-{time.strftime('%Y%m%d-%H%M%S')}", config, resume)
+    if out is None:  # in a group, process 0's time names the directory of every process
+        started = str(primary_value(int(time.strftime("%Y%m%d%H%M%S"))))
+        out = Path("runs") / f"{env}-{started[:8]}-{started[8:]}"
+    out = prepare_directory(out, config, resume)
     title = env_title({"name": env, **spec.env_options})
     _driver(checkpoint_every, quiet, tensorboard)(Sweep.create(spec), out, config, resume, title)
     print_results(out)

@@ -201,6 +201,16 @@ def barrier(name: str) -> None:
             multihost_utils.sync_global_devices(name)
 
 
+def primary_value(value: int) -> int:
+    """Process 0's `value` on every process of a group (the value itself for one process)."""
+    if not multiprocess():
+        return value
+    from jax.experimental import multihost_utils
+
+    with collective("agreeing on a value"):
+        return int(multihost_utils.broadcast_one_to_all(np.int64(value)))
+
+
 def peer_seconds() -> float:
     """Seconds without a heartbeat after which a process of the group counts as stopped
     (IMPORTJAX_PEER_SECONDS, default 30)."""

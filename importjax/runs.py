@@ -110,6 +110,7 @@ def prepare_directory(out: Path, config: dict[str, Any], resume: bool) -> Path:
             )
     elif out.exists():
         raise SweepError(f"--out: {str(out)!r} exists; allowed: a new directory, or add --resume")
+    barrier(f"checked {out}")  # in a group, every process checks before process 0 makes `out`
     return out
 
 
@@ -512,8 +513,10 @@ def run_sweep(
             with peers, collective("training"):
                 sweep.start()
                 chunk = restore_latest(manager, sweep) if resume else 0
-                if extension is not None and primary():
-                    apply_extension(out, extension)
+                if extension is not None:
+                    barrier(f"restored {out}")  # every process has read the old config.json
+                    if primary():
+                        apply_extension(out, extension)
                 started = time.perf_counter()
                 with Watchdog(seconds, stalled) if seconds else contextlib.nullcontext():
                     while not sweep.done:

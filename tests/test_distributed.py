@@ -42,8 +42,11 @@ def free_port() -> int:
         return probe.getsockname()[1]
 
 
-def start_group(args: list[str], processes: int = 2) -> list[subprocess.Popen]:
-    """`importjax ARGS` as each process of a group on loopback, as the README's recipe runs it."""
+def start_group(
+    args: list[str], processes: int = 2, cwd: Path | None = None, environ: list[dict] | None = None
+) -> list[subprocess.Popen]:
+    """`importjax ARGS` as each process of a group on loopback, as the README's recipe runs it
+    (`environ`: variables of each process, beside ENV's)."""
     address = f"127.0.0.1:{free_port()}"
     return [
         subprocess.Popen(
@@ -57,7 +60,8 @@ def start_group(args: list[str], processes: int = 2) -> list[subprocess.Popen]:
                 "--process-id",
                 str(i),
             ],
-            env=ENV,
+            env={**ENV, **(environ[i] if environ else {})},
+            cwd=cwd,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -130,6 +134,15 @@ def test_a_stopped_process_is_reported_then_the_group_resumes_to_the_single_proc
     assert "results in" in resumed[0][1] and "results in" not in resumed[1][1]  # process 0 reports
     assert single.wait(timeout=420) == 0, single.communicate()
     assert same_results(one, two)
+
+
+def test_a_group_without_out_writes_one_directory_named_by_process_0(tmp_path):
+    zones = [{"TZ": "UTC"}, {"TZ": "Asia/Tokyo"}]  # each process's clock would name another directory
+    group = start_group([*SWEEP, "--total-env-steps", "400"], cwd=tmp_path, environ=zones)
+    for status, _, err in finish(group):
+        assert status == 0, err
+    (made,) = (tmp_path / "runs").iterdir()  # not one per process, seconds apart
+    assert (made / "summary.json").is_file() and any((made / "checkpoints").iterdir())
 
 
 @pytest.mark.parametrize(
