@@ -168,7 +168,8 @@ class TaskEnvironment(environment.Environment):
         """gymnax's auto-resetting step: (obs, state, reward, terminated, truncated, info).
 
         One generator call per step; the resampled task and the reset's task share their uniforms,
-        which is sound because exactly one of them is kept (the reset's when the episode ends).
+        which is sound because exactly one of them is kept (the reset's when the episode ends, where
+        `info["task_changed"]` is False: the new episode's task comes from the reset).
         """
         if params is None:
             params = self.default_params
@@ -181,7 +182,13 @@ class TaskEnvironment(environment.Environment):
         obs_re = self.get_obs(state_re, params)
         state = jax.tree.map(lambda r, s: jnp.where(done, r, s), state_re, state_st)
         obs = jax.tree.map(lambda r, s: jnp.where(done, r, s), obs_re, obs_st)
-        info = {**info, "terminated": terminated, "truncated": truncated, "final_observation": obs_st}
+        info = {
+            **info,
+            "task_changed": info["task_changed"] & ~done,
+            "terminated": terminated,
+            "truncated": truncated,
+            "final_observation": obs_st,
+        }
         return obs, state, reward, terminated, truncated, info
 
     def is_terminated(self, state: Any, params: Any) -> jax.Array:

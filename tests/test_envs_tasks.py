@@ -161,7 +161,6 @@ def test_task_change_rate_equals_rho(family):
     chex.clear_trace_counter()  # chex counts traces per function code, across parametrized cases
     rollout = jax.jit(jax.vmap(chex.assert_max_traces(rollout_fn(env, num_envs, num_steps), n=1), (None, 0)))
     out = jax.tree.map(np.asarray, rollout(jax.random.PRNGKey(0), batched(params, len(RHOS), rho=RHOS)))
-    trials = num_envs * num_steps
     # Collisions: a new maze task equals the old one w.p. 1/2, a cartpole-task id w.p. 1/R.
     same = {
         "maze2d": 0.5,
@@ -170,7 +169,9 @@ def test_task_change_rate_equals_rho(family):
     }
     for i, rho in enumerate(RHOS):
         changed, done, differs = out["changed"][i], out["done"][i], out["differs"][i]
-        assert binomial_ok(int(changed.sum()), trials, rho), (rho, changed.mean())
+        # A change is reported on the steps an episode goes on after (a new episode's task is the reset's).
+        assert not (changed & done).any()
+        assert binomial_ok(int(changed.sum()), int((~done).sum()), rho), (rho, changed.mean())
         # Without an episode end, the task differs from the previous one only after a change...
         assert not (differs & ~changed & ~done).any()
         # ...and after a change it differs, up to collisions.
@@ -226,6 +227,7 @@ def test_bandit_never_terminates_and_truncates_at_100():
     assert int(time[99]) == 0  # auto-reset
     assert obs.shape == (250, 1) and float(obs[99, 0]) == 0.0  # reset observation: no previous reward
     assert 0 < int(changed.sum()) < 250
+    assert not np.asarray(changed)[np.asarray(truncated)].any()  # a new episode's task is the reset's
 
 
 # ------------------------------------------------------------------------------------- splits & pools
