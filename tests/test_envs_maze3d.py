@@ -66,6 +66,18 @@ def test_facing_a_goal_box_shows_its_colour_in_the_centre(maze3d, position, head
     assert np.argmax(rgb) == colour and rgb[colour] > 2 * np.delete(rgb, colour).max()
 
 
+def test_the_view_is_not_mirrored(maze3d):
+    # From the start (0, -5) facing north, G1 = (-5, 5) (blue) lies to the left, G2 = (5, 5) (red) to the
+    # right: tangents -0.5 and +0.5 of the 90° field of view, columns 8 and 24 of 32.
+    env, params = maze3d
+    frame = np.asarray(env.get_obs(state_at((0, -5), NORTH), params))[..., :3]
+    blue = frame[..., 2] > 2 * np.maximum(frame[..., 0], frame[..., 1]) + 0.05
+    red = frame[..., 0] > 2 * np.maximum(frame[..., 1], frame[..., 2]) + 0.05
+    blue_columns, red_columns = np.nonzero(blue)[1], np.nonzero(red)[1]
+    assert blue_columns.size and red_columns.size
+    assert abs(blue_columns.mean() - 8) <= 1.5 and abs(red_columns.mean() - 24) <= 1.5
+
+
 def test_facing_the_sign_shows_grey_and_facing_a_wall_shows_no_box(maze3d):
     env, params = maze3d  # scenario A: sign at (0, 0)
     grey = centre_colour(env.get_obs(state_at((0, -3), NORTH), params))
