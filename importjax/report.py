@@ -181,16 +181,16 @@ def results_title(summary: dict[str, Any], rows: list[dict[str, Any]], name: str
 
 
 def write_results(directory: Path, result, name: str | None = None) -> dict[str, Any]:
-    """curves.csv, summary.json, table.md and curves.png of a sweep's results; returns the summary."""
+    """curves.csv, table.md, curves.png and summary.json of a sweep's results; returns the summary."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     summary = result.summary()
     rows = result.curve_rows()
     title = results_title(summary, rows, name)
     write_atomic(directory / "curves.csv", curves_csv(rows))
-    write_json(directory / "summary.json", summary)
     write_atomic(directory / "table.md", table_markdown({title: summary}))
     plot_curves(directory / "curves.png", summary, rows, title)
+    write_json(directory / "summary.json", summary)  # last: summary.json marks a run finished
     return summary
 
 

@@ -365,17 +365,20 @@ def save_checkpoint(manager: ocp.CheckpointManager, chunk: int, sweep: Sweep) ->
     )
 
 
-def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep) -> int:
+def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool = False) -> int:
     """Load the newest readable checkpoint into `sweep`; returns its chunk count (0 if none).
 
     Orbax commits a checkpoint atomically, so a half-written one is never listed; one that fails to
-    read falls back to the one before it. If none matches the sweep's state (another sweep's
-    checkpoints, damaged files), `RunDirectoryError` names the directory and nothing is changed.
+    read falls back to the one before it. With `set_aside` (a run that goes on), the unreadable newer
+    ones are then renamed `unreadable-N`: Orbax would otherwise skip saving their chunks again and,
+    keeping the newest two, delete the readable one restored here. If none matches the sweep's state
+    (another sweep's checkpoints, damaged files), `RunDirectoryError` names the directory and nothing
+    is changed.
     """
     states, _ = sweep.state_tree()  # the live (freshly initialised) states give the structure
     steps = sorted(manager.all_steps(), reverse=True)
     reason = ""
-    for step in steps:
+    for index, step in enumerate(steps):
         try:
             _check_like(_states_metadata(Path(manager.directory) / str(step)), states)
             restored = manager.restore(
@@ -394,6 +397,8 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep) -> int:
                 )
             continue
         sweep.load_state_tree(restored["states"], restored["records"])
+        if set_aside and index:
+            _set_aside(manager, steps[:index])
         return int(restored["progress"]["chunk"])
     if steps:
         raise RunDirectoryError(
@@ -401,6 +406,20 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep) -> int:
             f"sweep in {CONFIG_FILE}"
         )
     return 0
+
+
+def _set_aside(manager: ocp.CheckpointManager, steps: list[int]) -> None:
+    """Rename unreadable checkpoints `unreadable-N` (kept for inspection, no longer Orbax's steps)."""
+    root = Path(manager.directory)
+    if primary():
+        for step in steps:
+            target = root / f"unreadable-{step}"
+            while target.exists():
+                target = target.with_name(target.name + "-again")
+            (root / str(step)).rename(target)
+            print(f"checkpoint {step} set aside as {target}", file=sys.stderr)
+    barrier(f"set aside {root}")
+    manager.reload()
 
 
 def _states_metadata(step_directory: Path) -> Any:
@@ -512,7 +531,7 @@ def run_sweep(
         try:
             with peers, collective("training"):
                 sweep.start()
-                chunk = restore_latest(manager, sweep) if resume else 0
+                chunk = restore_latest(manager, sweep, set_aside=True) if resume else 0
                 if extension is not None:
                     barrier(f"restored {out}")  # every process has read the old config.json
                     if primary():

@@ -62,6 +62,13 @@ def test_corrupted_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, ca
     main([*SWEEP, *budget, "--out", str(out), "--resume"])
     assert "unreadable" in capsys.readouterr().err
     assert {name: (out / name).read_text() for name in expected} == expected
+    # The damaged one is set aside, its chunk saved again, and the older readable one kept beside it.
+    assert (out / "checkpoints" / f"unreadable-{latest.name}").is_dir()
+    assert finished_steps(out)[-1] == int(latest.name) and len(finished_steps(out)) == 2
+    (out / "summary.json").unlink()
+    main([*SWEEP, *budget, "--out", str(out), "--resume"])
+    assert "unreadable" not in capsys.readouterr().err
+    assert {name: (out / name).read_text() for name in expected} == expected
 
 
 def test_a_diverging_config_is_reported_and_the_others_are_untouched():
