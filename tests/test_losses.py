@@ -1,5 +1,6 @@
 """Returns: Algorithm 2's L-step returns against a hand-computed example, and Monte-Carlo as their limit."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -57,6 +58,41 @@ def test_reward_scale_multiplies_the_returns_the_loss_sees():
     doubled = scored._replace(rewards=2 * scored.rewards)
     direct = policy_gradient_loss(doubled, 0.5, 0.0, 1.0, True, 1.0, Categorical(3))
     np.testing.assert_allclose(loss(2.0, True), direct, rtol=1e-6)
+
+
+def test_a2c_and_reinforce_losses_by_hand():
+    # Logits (0, 1, -1) at every step, action 1 taken; γ = 0.5. Monte-Carlo returns: the first episode
+    # is truncated (bootstrap V(s_T) = 50), the second terminates at step 1 (steps 2 and 3 masked).
+    scored = trajectory()._replace(
+        policy_outputs=jnp.tile(jnp.array([0.0, 1.0, -1.0]), (4, 2, 1)), actions=jnp.ones((4, 2), jnp.int32)
+    )
+    probabilities = np.exp([0.0, 1.0, -1.0]) / np.exp([0.0, 1.0, -1.0]).sum()
+    log_prob, entropy = np.log(probabilities[1]), -(probabilities * np.log(probabilities)).sum()
+    returns = [[6.375, 10.75, 17.5, 29.0], [1.5, 1.0]]
+    values = [[10.0, 20.0, 30.0, 40.0], [5.0, 6.0]]
+    advantages = [np.subtract(g, v) for g, v in zip(returns, values, strict=True)]
+    alive_steps = 6
+    entropy_coef, critic_coef = 0.1, 0.5
+    a2c = (
+        -log_prob * sum(a.sum() for a in advantages) / 2
+        - entropy_coef * entropy * alive_steps / 2
+        + critic_coef * sum((a**2).sum() for a in advantages) / 2
+    )
+    loss = policy_gradient_loss(scored, 0.5, entropy_coef, critic_coef, True, 1.0, Categorical(3))
+    np.testing.assert_allclose(loss, a2c, rtol=1e-5)
+    # REINFORCE: no baseline, no critic term (and, without a critic, no bootstrap).
+    unbootstrapped = scored._replace(bootstrap_value=jnp.zeros(2))
+    reinforce_returns = [3.25, 4.5, 5.0, 4.0, 1.5, 1.0]  # V(s_T) taken as 0
+    reinforce = -log_prob * sum(reinforce_returns) / 2 - entropy_coef * entropy * alive_steps / 2
+    loss = policy_gradient_loss(unbootstrapped, 0.5, entropy_coef, critic_coef, False, 1.0, Categorical(3))
+    np.testing.assert_allclose(loss, reinforce, rtol=1e-5)
+    # Descending the loss raises the log-probability of an action with a positive advantage.
+    gradient = jax.grad(
+        lambda logits: policy_gradient_loss(
+            unbootstrapped._replace(policy_outputs=logits), 0.5, 0.0, 0.0, False, 1.0, Categorical(3)
+        )
+    )(scored.policy_outputs)
+    assert float(gradient[0, 1, 1]) < 0  # the second episode's step 0: return 1.5 > 0
 
 
 def test_reward_scale_is_a_grid_key_shown_only_when_named():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import importjax
-from envs_jax.core import TEST
+from envs_jax.core import TEST, VAL
 from importjax.config import HParams, Shape
 from importjax.methods import METHODS
 from importjax.problems import make_problem
@@ -36,11 +36,14 @@ def records(result, method):
 
 
 def test_run_inside_a_sweep_equals_the_run_alone():
-    grid_sweep = tiny_sweep(seeds=2, grid={"lr": [1e-3, 3e-3]})
-    alone = tiny_sweep(seeds=1, grid={"lr": [3e-3]})
-    inside = [a[1, :1] for a in records(grid_sweep, "import")]
-    for a, b in zip(inside, records(alone, "import"), strict=True):
-        np.testing.assert_allclose(a, b[0, :1], rtol=1e-5)
+    # The grid's first configuration (η = 10⁻³, not the default) and every seed, against a sweep of it alone.
+    grid_sweep = tiny_sweep(seeds=2, grid={"lr": [1e-3, 3e-3], "entropy_coef": [0.05]})
+    alone = tiny_sweep(seeds=2, grid={"lr": [1e-3], "entropy_coef": [0.05]})
+    for a, b in zip(records(grid_sweep, "import"), records(alone, "import"), strict=True):
+        np.testing.assert_allclose(a[0], b[0], rtol=1e-5)
+    val_return = grid_sweep.methods["import"].val_return
+    assert not np.allclose(val_return[0], val_return[1])  # the two learning rates train differently
+    assert not np.allclose(val_return[0, 0], val_return[0, 1])  # and so do the two seeds
 
 
 def test_same_seed_same_result():
@@ -76,7 +79,8 @@ def test_cartpole_env_steps_are_the_alive_steps_of_both_buffers():
 
 def test_memory_resets_at_episode_start_only_not_at_task_changes():
     problem = make_problem("bandit", {"num_arms": 3, "rho": 0.5, "max_steps_in_episode": 30})
-    method = METHODS["rnn"](problem, Shape(hidden_size=8, task_embedding_size=8, episodes_per_update=4))
+    shape = Shape(hidden_size=8, task_embedding_size=8, episodes_per_update=4)
+    method = METHODS["rnn"](problem, shape, replay=False)  # the memory of the rollout that acted
     params = method.init(jax.random.PRNGKey(0))
     trajectory = method.collect(method.history_policy, params, jax.random.PRNGKey(1), 4)
     changed = jnp.any(trajectory.tasks[1:] != trajectory.tasks[:-1], -1)
@@ -115,6 +119,28 @@ def test_carry_best_snapshot_matches_selection_from_records():
     np.testing.assert_allclose(sel.best_val, best)
     summary = result.summary()["methods"]["import"]
     assert summary["val_return_best_mean"] == pytest.approx(best.mean())
+    # The snapshot kept in the compiled carry is the one the records select, with its test score.
+    ((_, run),) = result.sweep.group_runs
+    np.testing.assert_allclose(np.asarray(run.state.best_val)[: best.size], best.ravel())
+    np.testing.assert_allclose(np.asarray(run.state.test_at_best)[: best.size], sel.test_at_best_val.ravel())
+
+
+def test_evaluation_scores_validation_then_test_episodes(monkeypatch):
+    import importjax.train as train
+
+    class Returns:
+        def __init__(self, splits):
+            self.splits = splits
+
+        def episode_returns(self):
+            return self.splits.astype(jnp.float32)  # each episode scores its split's number
+
+    monkeypatch.setattr(train, "evaluation_rollout", lambda env, params, *args: Returns(params.split))
+    problem = make_problem("bandit", TINY_ENV)
+    method = METHODS["rnn"](problem, Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4))
+    trainer = train.Trainer(method, total_env_steps=100, eval_episodes=3)
+    val, test = trainer.evaluate(method.init(jax.random.PRNGKey(0)), HParams(), jax.random.PRNGKey(1))
+    assert (float(val), float(test)) == (VAL, TEST)
 
 
 def test_ucb_beats_uniform_play_on_validation_tasks():
@@ -126,6 +152,38 @@ def test_ucb_beats_uniform_play_on_validation_tasks():
     assert summary["ucb"]["test_return_mean"] > 55
     assert summary["sw-ucb"]["test_return_mean"] > 50
     assert set(summary["sw-ucb"]["best_config"]) == {"ucb_c", "window"}
+
+
+@pytest.mark.parametrize("name", ["import", "import-b0", "rnn", "ti", "ts"])
+def test_test_time_policies_do_not_read_the_task(name):
+    problem = make_problem("bandit", {"num_arms": 3, "max_steps_in_episode": 10})
+    method = METHODS[name](problem, Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4))
+    params = method.init(jax.random.PRNGKey(0))
+    behaviour = lambda p: method.test_policy(p, HParams())  # noqa: E731
+    trajectory = method.collect(behaviour, params, jax.random.PRNGKey(1), 4)
+    obs, prev_actions, tasks = trajectory.obs[3], trajectory.prev_actions[3], trajectory.tasks[3]
+    other_tasks = jax.random.uniform(jax.random.PRNGKey(2), tasks.shape)
+
+    def outputs(policy, task):
+        _, step = policy.act(policy.initial_carry(4), obs, prev_actions, task, jax.random.PRNGKey(3))
+        return step.policy_outputs
+
+    test_policy = method.test_policy(params, HParams())
+    np.testing.assert_array_equal(outputs(test_policy, tasks), outputs(test_policy, other_tasks))
+    if "task_embedding" in method.groups:  # π_μ does read it: the check can fail
+        informed = method.informed_policy(params)
+        assert not np.allclose(outputs(informed, tasks), outputs(informed, other_tasks))
+
+
+def test_import_b0_trains_with_beta_zero_whatever_the_grid():
+    from importjax.plan import method_configs
+
+    configs = method_configs(METHODS["import-b0"], make_problem("bandit"), {"beta": [1.0, 0.1]})
+    assert [c.values["beta"] for c in configs] == [0.0]
+    assert [
+        c.values["beta"]
+        for c in method_configs(METHODS["import"], make_problem("bandit"), {"beta": [1.0, 0.1]})
+    ] == [1.0, 0.1]
 
 
 def test_summary_schema():
