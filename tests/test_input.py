@@ -109,7 +109,14 @@ def cli_args(arguments: dict) -> list[str]:
 
 
 @pytest.mark.parametrize(("arguments", "field"), REFUSED)
-def test_the_api_and_the_cli_refuse_the_same_input_with_the_same_line(tmp_path, capsys, arguments, field):
+def test_the_api_and_the_cli_refuse_the_same_input_with_the_same_line(
+    tmp_path, capsys, monkeypatch, arguments, field
+):
+    def compiled(*args, **kwargs):
+        raise AssertionError("refused only after a group started to compile")
+
+    for name in ("start", "lower", "step"):  # a refusal comes before any group initialises or compiles
+        monkeypatch.setattr(GroupRun, name, compiled)
     api = {"env": "bandit", "methods": ("import",), "env_options": TINY_ENV, "total_env_steps": 40}
     api.update(arguments)
     api["grid"] = {**TINY_GRID, **arguments.get("grid", {})}
