@@ -186,6 +186,26 @@ def test_import_b0_trains_with_beta_zero_whatever_the_grid():
     ] == [1.0, 0.1]
 
 
+def test_ucb_and_sliding_window_ucb_indices_by_hand():
+    # 16 pulls of 2 arms: arm 0 paid 1 ten times, then arms 0 and 1 alternate, paying 0 and 0.5.
+    # UCB1 (c = 0.1): arm 0 at 10/13 + 0.1·sqrt(log 16 / 13) = 0.82 beats arm 1 at
+    # 0.5 + 0.1·sqrt(log 16 / 3) = 0.60.
+    # SW-UCB over the last 6 pulls: arm 0 at 0 + 0.1·sqrt(log 6 / 3), arm 1 at 0.5 + the same: arm 1.
+    problem = make_problem("bandit", {"num_arms": 2, "max_steps_in_episode": 20})
+    pulls = np.zeros(20, np.int32) - 1
+    pulls[:16] = [0] * 10 + [0, 1] * 3
+    rewards = np.zeros(20, np.float32)
+    rewards[:16] = [1.0] * 10 + [0.0, 0.5] * 3
+    carry = (jnp.asarray(pulls)[None], jnp.asarray(rewards)[None], jnp.array([17]))
+    hparams = HParams(ucb_c=0.1, window=6.0)
+    chosen = {}
+    for name in ("ucb", "sw-ucb"):
+        policy = METHODS[name](problem, problem.shape()).test_policy({}, hparams)
+        logits = policy.readout(carry, None, None, jax.random.PRNGKey(0)).policy_outputs
+        chosen[name] = int(jnp.argmax(logits[0]))
+    assert chosen == {"ucb": 0, "sw-ucb": 1}
+
+
 def test_summary_schema():
     summary = tiny_sweep(methods=("import", "import-b0", "rnn")).summary()
     assert summary["schema"] == 1 and summary["num_seeds"] == 2 and summary["total_env_steps"] == 2000
