@@ -175,6 +175,24 @@ def test_test_time_policies_do_not_read_the_task(name):
         assert not np.allclose(outputs(informed, tasks), outputs(informed, other_tasks))
 
 
+def test_thompson_sampling_draws_a_new_task_sample_at_every_step():
+    problem = make_problem("bandit", {"num_arms": 3, "max_steps_in_episode": 10})
+    method = METHODS["ts"](problem, Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4))
+    params = method.init(jax.random.PRNGKey(0))
+    policy = method.test_policy(params, HParams())
+    trajectory = method.collect(lambda p: method.test_policy(p, HParams()), params, jax.random.PRNGKey(1), 4)
+    keys = np.asarray(jax.random.key_data(trajectory.act_keys)).reshape(10, -1)
+    assert len({tuple(k) for k in keys}) == 10  # a fresh key at every step
+    encoded = policy.encode(trajectory.obs[0])
+    memory_input = policy.memory_input(encoded, trajectory.prev_actions[0])
+    carry = policy.memory_step(policy.initial_carry(4), memory_input)
+    first, second = (
+        policy.readout(carry, encoded, trajectory.tasks[0], key).policy_outputs
+        for key in jax.random.split(jax.random.PRNGKey(2))
+    )
+    assert not np.allclose(first, second)  # the key draws μ̃ from the belief: a sample, not its mean
+
+
 def test_import_b0_trains_with_beta_zero_whatever_the_grid():
     from importjax.plan import method_configs
 
