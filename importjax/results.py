@@ -80,7 +80,16 @@ class SweepResult:
 
 
 def config_label(config: dict[str, Any]) -> str:
-    return ",".join(f"{k}={v:g}" for k, v in sorted(config.items()))
+    """`key=value,...`, keys sorted; distinct configurations get distinct labels."""
+    return ",".join(f"{k}={_label_value(v)}" for k, v in sorted(config.items()))
+
+
+def _label_value(value: float) -> str:
+    """`:g` where it reads back as the value (every label so far), else the exact shortest form."""
+    short = f"{value:g}"
+    if float(short) == value:
+        return short
+    return str(value) if isinstance(value, int) else repr(float(value))
 
 
 def parse_config_label(label: str) -> dict[str, int | float]:
