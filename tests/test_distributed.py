@@ -92,6 +92,7 @@ def same_results(a: Path, b: Path) -> bool:
     return all((a / name).read_bytes() == (b / name).read_bytes() for name in ("summary.json", "curves.csv"))
 
 
+@pytest.mark.slow  # five processes, 2-4 minutes; the default suite runs a group in the test below
 def test_a_stopped_process_is_reported_then_the_group_resumes_to_the_single_process_result(tmp_path):
     budget = ["--total-env-steps", "4000"]  # 100 updates, 20 chunks
     rarely = ["--checkpoint-every", "100"]  # the group's first run checkpoints after every chunk

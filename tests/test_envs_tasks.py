@@ -16,7 +16,7 @@ import envs_jax
 from envs_jax import core
 
 FAMILIES = list(envs_jax.FAMILIES)
-# brax compiles halfcheetah's step for ~30 s per program: these cases run with -m slow, and
+# brax compiles (and in eager mode runs) halfcheetah's step slowly: these cases run with -m slow, and
 # tests/test_envs_brax.py checks its step against brax's in the default suite.
 FAMILIES_BRAX_SLOW = [
     pytest.param(family, marks=pytest.mark.slow) if family == "halfcheetah-vel" else family
@@ -154,7 +154,7 @@ def _differs(env, before, after) -> jax.Array:
 RHOS = (0.02, 0.3, 0.9)
 
 
-@pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.parametrize("family", FAMILIES_BRAX_SLOW)
 def test_task_change_rate_equals_rho(family):
     env, params = envs_jax.make(family)
     num_envs, num_steps = 128, 150
@@ -373,7 +373,7 @@ def test_jit_vmap_over_keys_and_params_without_retracing(family):
 
 # -------------------------------------------------------------------------------- gymnax API & registry
 @pytest.mark.parametrize("family", FAMILIES)
-def test_gymnax_make_and_step_api(family):
+def test_gymnax_make_gives_our_env_and_train_params(family):
     gymnax_id = GYMNAX_IDS[family]
     assert gymnax_id in gymnax.registered_envs
     env, params = gymnax.make(gymnax_id)
@@ -381,6 +381,11 @@ def test_gymnax_make_and_step_api(family):
     assert type(env) is type(ours) and env.name == gymnax_id
     chex.assert_trees_all_equal(params, our_params)
     assert params.split == core.TRAIN
+
+
+@pytest.mark.parametrize("family", FAMILIES_BRAX_SLOW)
+def test_gymnax_make_and_step_api(family):
+    env, params = gymnax.make(GYMNAX_IDS[family])
 
     obs, state = env.reset(jax.random.PRNGKey(0), params)
     assert obs.shape == env.observation_space(params).shape and obs.dtype == jnp.float32

@@ -172,7 +172,7 @@ def check_api(change) -> None:
     assert set(result.summary()["methods"]) == {"import"}
 
 
-@settings(max_examples=8, derandomize=True, deadline=None)
+@settings(max_examples=4, derandomize=True, deadline=None)  # each example compiles a program
 @given(change=api_arguments(largest=64))
 def test_api_fuzz_trains_or_raises_a_domain_error(change):
     check_api(change)
