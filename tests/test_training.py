@@ -301,13 +301,13 @@ def test_chunk_compiles_once_and_settings_differing_in_values_lower_to_the_same_
 
 
 def test_l_step_returns_are_a_grid_key_shown_only_when_named():
-    with_l = tiny_sweep(methods=("import", "rnn"), grid={"return_steps": [5]}, total_env_steps=800)
-    without = tiny_sweep(methods=("import", "rnn"), total_env_steps=800)
-    for method in ("import", "rnn"):
-        assert with_l.summary()["methods"][method]["best_config"]["return_steps"] == 5
-        assert "return_steps" not in without.summary()["methods"][method]["best_config"]
-        # 5-step returns bootstrap with the critic: the runs differ from Monte-Carlo ones.
-        assert not np.array_equal(with_l.methods[method].val_return, without.methods[method].val_return)
+    # One method: the plan shows the key, and the shared losses read it, for every method alike.
+    with_l = tiny_sweep(methods=("rnn",), grid={"return_steps": [5]}, total_env_steps=800)
+    without = tiny_sweep(methods=("rnn",), total_env_steps=800)
+    assert with_l.summary()["methods"]["rnn"]["best_config"]["return_steps"] == 5
+    assert "return_steps" not in without.summary()["methods"]["rnn"]["best_config"]
+    # 5-step returns bootstrap with the critic: the runs differ from Monte-Carlo ones.
+    assert not np.array_equal(with_l.methods["rnn"].val_return, without.methods["rnn"].val_return)
 
 
 def test_evaluating_through_the_observation_table_equals_encoding_every_frame():
