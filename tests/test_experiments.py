@@ -224,7 +224,8 @@ def test_head_ablation_stops_term_a_at_the_policy_head(monkeypatch):
     norms = {}
     for name, method in (("import", METHODS["import"](problem, shape)), ("ablation", cls(problem, shape))):
         params = method.init(jax.random.PRNGKey(0))
-        terms = jax.jacrev(lambda p, m=method: m.loss_terms(p, HParams(), jax.random.PRNGKey(3))[0])(params)
+        terms_of = jax.jacrev(lambda p, m=method: m.loss_terms(p, HParams(), jax.random.PRNGKey(3))[0])
+        terms = jax.jit(terms_of)(params)
         norms[name] = {
             term: {
                 group: float(sum(jnp.abs(x).sum() for x in jax.tree.leaves(g))) for group, g in grads.items()
