@@ -8,7 +8,8 @@ every run that has one (IMPORT, TS, the oracle; it is told μ) acts on test epis
 checkpoint's parameters: does the part of IMPORT that sees μ learn as fast as the oracle does alone?
 Writes RUN_DIR/informed-curve.csv, one row per (checkpoint, method, configuration, seed): the run's
 updates and env steps so far, the fractions of right goal, wrong goal and time out, and the mean test
-return (right − wrong: a maze pays +1 at the rewarding goal and −1 at the other).
+return (right − wrong: a maze pays +1 at the rewarding goal and −1 at the other). A run that has not
+trained since the previous copy (it has reached its budget) is not written again.
 """
 
 from __future__ import annotations
@@ -73,6 +74,11 @@ def checkpoint_rows(run_dir: Path, copy: Path, episodes: int) -> list[dict]:
     return rows
 
 
+def run_at(row: dict) -> tuple[str, str, int, int]:
+    """A run at one point of its training."""
+    return row["method"], row["config"], row["seed"], row["updates"]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", type=Path)
@@ -84,12 +90,15 @@ def main() -> None:
     with open(args.run_dir / "informed-curve.csv", "w", newline="") as file:
         writer = csv.DictWriter(file, FIELDS)
         writer.writeheader()
+        written = set()  # (method, config, seed, updates)
         for copy in copies:
             rows = checkpoint_rows(args.run_dir, copy, args.episodes)
+            mean = np.mean([float(row["return"]) for row in rows])
+            rows = [row for row in rows if run_at(row) not in written]
+            written.update(map(run_at, rows))
             writer.writerows(rows)
             file.flush()
-            mean = np.mean([float(row["return"]) for row in rows])
-            print(f"checkpoint {copy.name}: {len(rows)} runs, mean π_μ test return {mean:.2f}")
+            print(f"checkpoint {copy.name}: {len(rows)} runs written, mean π_μ test return {mean:.2f}")
 
 
 if __name__ == "__main__":

@@ -182,6 +182,8 @@ def test_informed_curve_reads_every_copy_and_the_latest_as_maze_outcomes(tmp_pat
     argv += ["--eval-every", "2", "--evals-per-chunk", "2", "--eval-episodes", "10"]
     main([*argv, "--out", str(out), "--quiet"])
     shutil.copytree(out / "checkpoints", copies)  # the two newest chunks
+    latest_copy = max(copies.iterdir(), key=lambda p: int(p.name))
+    shutil.copytree(latest_copy, copies / "1000")  # the finished runs again: not written twice
     monkeypatch.syspath_prepend("experiments")
     argv = ["maze_outcomes.py", str(out), "--episodes", "40", "--policy", "informed"]
     monkeypatch.setattr(sys, "argv", argv)
