@@ -220,7 +220,8 @@ def extended_config(directory: Path, total_env_steps: int) -> dict[str, Any]:
     a fixed `eval_every`, and a budget above the old one. Applied, config.json holds the new budget (and
     `extended_from` the old ones) and the results at the old budget move to DIRECTORY/budget-OLD/. A
     run whose old budget ended at an evaluation (episodes of fixed length, the budget a multiple of
-    eval_every × episodes per update × T) continues exactly as a run made with the new budget would.
+    eval_every × episodes per update × T) continues exactly as a run made with the new budget would;
+    `run_sweep` notes how many did not.
     """
     directory = Path(directory)
     config = read_config(directory)
@@ -533,9 +534,18 @@ def run_sweep(
                 sweep.start()
                 chunk = restore_latest(manager, sweep, set_aside=True) if resume else 0
                 if extension is not None:
+                    between, learning = sweep.runs_between_evaluations()
                     barrier(f"restored {out}")  # every process has read the old config.json
                     if primary():
                         apply_extension(out, extension)
+                        if between:
+                            print(
+                                f"importjax: note: {between} of {learning} runs stopped between two "
+                                "evaluations (their old budget ended inside an evaluation period); they go "
+                                "on from there, so their later evaluations fall at other updates than in a "
+                                "run made with the larger budget from the start",
+                                file=sys.stderr,
+                            )
                 started = time.perf_counter()
                 with Watchdog(seconds, stalled) if seconds else contextlib.nullcontext():
                     while not sweep.done:

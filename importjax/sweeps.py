@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from importjax.distributed import to_host
 from importjax.execution import ExecutionPolicy, GroupRun, build_group_runs
 from importjax.plan import MethodPlan, plan
 from importjax.problems import Problem
@@ -97,6 +98,19 @@ class Sweep:
             )
             reached[name] = min(reached.get(name, steps), steps)
         return reached
+
+    def runs_between_evaluations(self) -> tuple[int, int]:
+        """(runs whose budget ended inside an evaluation period, runs that learn). A larger budget
+        continues such a run from there, so its later evaluations fall at other updates than in a run
+        made with that budget from the start (every process calls this: the states are gathered)."""
+        between = learning = 0
+        for _, run in self.group_runs:
+            if not run.trainer.method.learns:
+                continue
+            updates, diverged = (x[: run.num_runs] for x in to_host((run.state.updates, run.state.diverged)))
+            between += int(np.sum((updates % run.trainer.eval_every != 0) & ~diverged))
+            learning += run.num_runs
+        return between, learning
 
     def state_tree(self) -> tuple[dict[str, RunState], dict[str, dict[str, np.ndarray]]]:
         """Train states and evaluation records of every group: what a checkpoint holds."""

@@ -99,6 +99,7 @@ def test_a_larger_budget_continues_a_finished_run_as_a_run_made_with_it(tmp_path
     assert not (extended / "budget-600").exists()
     monkeypatch.delenv("IMPORTJAX_STALL_SECONDS")
     main(["resume", str(extended), "--quiet", "--total-env-steps", "2000"])
+    assert "note" not in capsys.readouterr().err  # the old budget ended at an evaluation
     for name in ("summary.json", "curves.csv", "table.md"):
         assert (direct / name).read_text() == (extended / name).read_text()
     run_cli("--total-env-steps", "2000", "--out", str(extended), "--resume")  # the sweep's own options
@@ -107,6 +108,18 @@ def test_a_larger_budget_continues_a_finished_run_as_a_run_made_with_it(tmp_path
     assert (extended / "budget-600" / "summary.json").read_text() == before
     config = json.loads((extended / "config.json").read_text())
     assert config["total_env_steps"] == 2000 and config["extended_from"] == [600]
+
+
+def test_a_larger_budget_names_the_runs_whose_old_budget_ended_between_evaluations(tmp_path, capsys):
+    out = tmp_path / "extended"
+    # 700 steps end IMPORT's runs after 18 updates (720 steps), 3 updates into their fourth period.
+    run_cli("--total-env-steps", "700", "--out", str(out))
+    capsys.readouterr()
+    main(["resume", str(out), "--quiet", "--total-env-steps", "2000"])
+    err = capsys.readouterr().err
+    assert "note: 2 of 2 runs stopped between two evaluations" in err and len(err.strip().splitlines()) == 1
+    assert json.loads((out / "config.json").read_text())["extended_from"] == [700]
+    assert json.loads((out / "summary.json").read_text())["total_env_steps"] == 2000
 
 
 def test_a_larger_budget_is_refused_for_a_reproduction_and_without_a_fixed_eval_interval(tmp_path, capsys):
