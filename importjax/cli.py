@@ -433,9 +433,13 @@ def plot(directory: Annotated[Path, tyro.conf.Positional]) -> None:
 
 
 def enable_compilation_cache() -> None:
-    """Compiled programs persist across invocations (a rerun or resume skips most compile time)."""
+    """Compiled programs persist across invocations (a rerun or resume skips most compile time), in
+    ~/.cache/importjax/xla unless jax's own cache is configured already (`JAX_COMPILATION_CACHE_DIR`,
+    or a caller's `jax.config`), which is then left as it is."""
     import jax
 
+    if jax.config.jax_compilation_cache_dir:
+        return
     cache = Path.home() / ".cache" / "importjax" / "xla"
     jax.config.update("jax_compilation_cache_dir", str(cache))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)

@@ -4,11 +4,12 @@ import csv
 import json
 import shutil
 
+import jax
 import matplotlib.image
 import orbax.checkpoint as ocp
 import pytest
 
-from importjax.cli import main
+from importjax.cli import enable_compilation_cache, main
 from importjax.presets import PRESETS
 from importjax.runs import run_sweep
 from importjax.spec import SweepSpec
@@ -292,3 +293,19 @@ def test_a_preset_sets_its_evaluation_size_unless_the_command_does():
     assert brax.spec(brax.settings[1], "quick").eval_episodes == 16
     assert brax.spec(brax.settings[1], "quick", eval_episodes=40).eval_episodes == 40
     assert brax.spec(brax.settings[1], "quick").env_options == {"rho": 0.05}
+
+
+def test_the_cli_keeps_a_configured_jax_cache_and_otherwise_uses_its_own(tmp_path, monkeypatch):
+    configured = jax.config.jax_compilation_cache_dir
+    min_seconds = jax.config.jax_persistent_cache_min_compile_time_secs
+    assert configured  # conftest's, through JAX_COMPILATION_CACHE_DIR
+    enable_compilation_cache()
+    assert jax.config.jax_compilation_cache_dir == configured  # a user's (or the suite's) is left as it is
+    monkeypatch.setenv("HOME", str(tmp_path))
+    try:
+        jax.config.update("jax_compilation_cache_dir", None)
+        enable_compilation_cache()
+        assert jax.config.jax_compilation_cache_dir == str(tmp_path / ".cache" / "importjax" / "xla")
+    finally:
+        jax.config.update("jax_compilation_cache_dir", configured)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", min_seconds)

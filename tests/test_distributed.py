@@ -26,13 +26,7 @@ SWEEP = [
     "entropy_coef=0.01,0.001",
     *("--eval-every", "5", "--eval-episodes", "10", "--evals-per-chunk", "1", "--quiet"),
 ]
-ENV = {
-    **os.environ,
-    "JAX_COMPILATION_CACHE_DIR": "/tmp/importjax-test-jax-cache",
-    "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
-    "IMPORTJAX_STALL_SECONDS": "120",
-    "IMPORTJAX_PEER_SECONDS": "10",
-}
+ENV = {**os.environ, "IMPORTJAX_STALL_SECONDS": "120", "IMPORTJAX_PEER_SECONDS": "10"}  # conftest's cache
 COMMAND = [sys.executable, "-m", "importjax.entry"]
 
 
