@@ -28,7 +28,7 @@ FAMILIES: dict[str, type[TaskEnvironment]] = {
 }
 
 
-def make(name: str, **options: Any) -> tuple[TaskEnvironment, Any]:
+def make(name: str, /, **options: Any) -> tuple[TaskEnvironment, Any]:
     """Build a family by name: returns (env, params); shape options go to the constructor."""
     if name not in FAMILIES:
         raise TaskOptionError(f"env: got {name!r}, allowed: {', '.join(FAMILIES)}")

@@ -461,6 +461,7 @@ def test_episode_end_auto_resets_with_a_fresh_task():
         ("bandit", {"mu_max": 1.2}, "mu_max"),
         ("bandit", {"split": "foo"}, "split"),
         ("bandit", {"colour": "red"}, "colour"),
+        ("bandit", {"name": 0}, "name"),  # not make()'s own argument (the fuzz tests found it)
         ("cartpole", {"rho": 1.5}, "rho"),
         ("cartpole", {"rho": -0.1}, "rho"),
         ("cartpole", {"split": "foo"}, "split"),

@@ -1,9 +1,11 @@
 """Fuzzing the CLI and `importjax.sweep()`: any input either trains (a complete run directory) or is
-refused with one line (exit 2), no traceback and no files. A few examples by default, many with -m slow."""
+refused with one line (exit 2), no traceback and no files; inputs inside their domains that meet the
+documented cross-field rules must train. A few examples by default, many with -m slow."""
 
 import string
 import tempfile
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import pytest
 from hypothesis import HealthCheck, event, given, settings
@@ -11,18 +13,18 @@ from hypothesis import strategies as st
 
 import envs_jax
 import importjax
+from envs_jax.bandit import BanditParams
 from envs_jax.domains import Domain, DomainError
 from importjax.cli import main
-from importjax.config import GRID_DOMAINS, GRID_KEYS
+from importjax.config import GRID_DOMAINS, GRID_KEYS, Shape
+from importjax.spec import FIELD_DOMAINS
 
 from tiny import TINY_ENV, TINY_GRID
 
 RESULT_FILES = {"config.json", "summary.json", "curves.csv", "table.md", "curves.png"}
 WORD = string.ascii_lowercase + "_"
-WORD = string.ascii_lowercase + "_"
 OPTION_NAMES = sorted({name for family in envs_jax.FAMILIES.values() for name in family.option_domains})
-FLAGS = ["--seeds", "--total-env-steps", "--eval-every", "--eval-episodes", "--evals-per-chunk"]
-FLAGS += ["--algorithm", "--env", "--methods", "--checkpoint-every"]
+CLI_FIELDS = [*FIELD_DOMAINS, "algorithm", "env", "methods", "checkpoint_every"]  # the flags fuzzed
 
 
 def texts(largest: int):
@@ -48,123 +50,142 @@ def in_domain(domain: Domain, largest: int):
     return st.floats(low, high, exclude_min=domain.low_open, exclude_max=domain.high_open)
 
 
-def keyed(domains: dict[str, Domain], largest: int):
-    """(key, value) with the value inside the key's domain."""
-    return st.sampled_from(sorted(domains)).flatmap(
-        lambda key: in_domain(domains[key], largest).map(lambda value: (key, value))
-    )
+class Change(NamedTuple):
+    """One input changed from the tiny sweep: a grid key, an env option or a field (a CLI flag)."""
+
+    kind: str  # "grid", "env_options" or "field"
+    key: str
+    value: Any  # a grid key's values are a list when `inside`
+    inside: bool  # drawn from the key's domain: with jointly valid neighbours the sweep must train
 
 
-def mutations(largest: int):
-    """One or two CLI changes on top of the tiny sweep (grid keys, env options, flags), with values
-    inside their domains half of the time and anything otherwise."""
-    grid_keys = st.one_of(st.sampled_from(GRID_KEYS), st.text(WORD, min_size=1, max_size=8))
-    grid = st.one_of(keyed(GRID_DOMAINS, largest), st.tuples(grid_keys, texts(largest)))
-    option_names = st.one_of(st.sampled_from(OPTION_NAMES), st.text(WORD, min_size=1, max_size=8))
+def changes_inside(kind: str, domains: dict[str, Domain], largest: int):
+    """A `Change` of one of `domains`' keys to a value inside its domain."""
+
+    def change(key: str):
+        values = in_domain(domains[key], largest)
+        values = values.map(lambda value: [value]) if kind == "grid" else values
+        return values.map(lambda value: Change(kind, key, value, True))
+
+    return st.sampled_from(sorted(domains)).flatmap(change)
+
+
+def changes_outside(kind: str, keys, anything):
+    """A `Change` of `keys` (a strategy) to whatever `anything` draws, in the key's domain or not."""
+    return st.tuples(keys, anything).map(lambda kv: Change(kind, kv[0], kv[1], False))
+
+
+def changes(largest: int, anything, fields: list[str]):
+    """One or two changes with distinct keys: inside their domains half of the time, anything otherwise
+    (made-up names too for grid keys and env options, only `fields` for fields)."""
     bandit = envs_jax.FAMILIES["bandit"].option_domains
-    option = st.one_of(keyed(bandit, min(largest, 64)), st.tuples(option_names, texts(largest)))
-    changes = st.one_of(
-        grid.map(lambda kv: ["--grid", f"{kv[0]}={kv[1]}"]),
-        option.map(
-            lambda kv: ["--env-option", *(f"{k}={v}" for k, v in TINY_ENV.items()), f"{kv[0]}={kv[1]}"]
-        ),
-        st.tuples(st.sampled_from(FLAGS), texts(largest)).map(list),
+    made_up = st.text(WORD, min_size=1, max_size=8)
+    one = st.one_of(
+        changes_inside("grid", GRID_DOMAINS, min(largest, 4096)),  # 4096 episodes of width 4096 fit
+        changes_inside("env_options", bandit, min(largest, 64)),
+        changes_inside("field", FIELD_DOMAINS, min(largest, 2000)),  # 1000 seeds of 2000 steps are quick
+        changes_outside("grid", st.one_of(st.sampled_from(GRID_KEYS), made_up), anything),
+        changes_outside("env_options", st.one_of(st.sampled_from(OPTION_NAMES), made_up), anything),
+        changes_outside("field", st.sampled_from(fields), anything),
     )
-    return st.lists(changes, min_size=1, max_size=2).map(lambda ms: sum(ms, []))
+    return st.lists(one, min_size=1, max_size=2, unique_by=lambda change: (change.kind, change.key))
 
 
-def base_args() -> list[str]:
-    return [
-        "sweep",
-        *("--methods", "import", "--seeds", "1", "--total-env-steps", "40", "--eval-episodes", "2"),
-        *("--env-option", *(f"{k}={v}" for k, v in TINY_ENV.items())),
-        *("--grid", *(f"{k}={v[0]}" for k, v in TINY_GRID.items())),
-        "--quiet",
-    ]
+def tiny_arguments(chosen: list[Change]) -> dict[str, Any]:
+    """The tiny IMPORT sweep's arguments (`importjax.sweep`'s keywords) with `chosen` applied."""
+    arguments = {"env": "bandit", "methods": ["import"], "seeds": 1, "total_env_steps": 40}
+    arguments |= {"eval_episodes": 2, "env_options": dict(TINY_ENV), "grid": dict(TINY_GRID)}
+    for change in chosen:
+        if change.kind == "field":
+            arguments[change.key] = change.value
+        else:
+            arguments[change.kind][change.key] = change.value
+    return arguments
 
 
-def check_cli(capsys, mutation: list[str]) -> None:
+def must_train(chosen: list[Change]) -> bool:
+    """Every change inside its domain, and the two cross-field rules the docs state hold: mu_min <=
+    mu_max, and IMPORT's λ·M rounds to a count that leaves each of its two buffers an episode."""
+    if not all(change.inside for change in chosen):
+        return False
+    arguments = tiny_arguments(chosen)
+    options, grid = arguments["env_options"], arguments["grid"]
+    episodes = grid.get("episodes_per_update", [Shape.episodes_per_update])[0]
+    informed = round(grid.get("informed_fraction", [Shape.informed_fraction])[0] * episodes)
+    mu_min, mu_max = (options.get(name, getattr(BanditParams, name)) for name in ("mu_min", "mu_max"))
+    return mu_min <= mu_max and 1 <= informed <= episodes - 1
+
+
+def cli_args(chosen: list[Change]) -> list[str]:
+    """`importjax sweep` for the tiny sweep with `chosen` applied, each list flag given once."""
+    arguments = tiny_arguments(chosen)
+    flags = ["sweep"]
+    for key in CLI_FIELDS:
+        if key in arguments:
+            value = arguments[key]
+            flags += [f"--{key.replace('_', '-')}", *(value if isinstance(value, list) else [str(value)])]
+    grid = {k: ",".join(map(str, v)) if isinstance(v, list) else v for k, v in arguments["grid"].items()}
+    flags += ["--env-option", *(f"{k}={v}" for k, v in arguments["env_options"].items())]
+    return [*flags, "--grid", *(f"{k}={v}" for k, v in grid.items()), "--quiet"]
+
+
+def check_cli(capsys, chosen: list[Change]) -> None:
     capsys.readouterr()
     root = Path(tempfile.mkdtemp())
     out = root / "run"
+    argv = cli_args(chosen)
     try:
-        main([*base_args(), *mutation, "--out", str(out)])
+        main([*argv, "--out", str(out)])
         code = 0
     except SystemExit as exit_info:
         code = exit_info.code
     err = capsys.readouterr().err
-    assert "Traceback" not in err, (mutation, err)
+    assert "Traceback" not in err, (argv, err)
     event("trained" if code == 0 else "refused")
+    if must_train(chosen):
+        assert code == 0, (argv, err)
     if code == 0:
-        assert {p.name for p in out.iterdir()} >= RESULT_FILES, mutation
+        assert {p.name for p in out.iterdir()} >= RESULT_FILES, argv
     else:
-        assert code == 2 and err.startswith("importjax: error: "), (mutation, code, err)
-        assert len(err.strip().splitlines()) == 1, (mutation, err)
-        assert not list(root.iterdir()), mutation
+        assert code == 2 and err.startswith("importjax: error: "), (argv, code, err)
+        assert len(err.strip().splitlines()) == 1, (argv, err)
+        assert not list(root.iterdir()), argv
 
 
 FUZZ_SETTINGS = {"deadline": None, "suppress_health_check": [HealthCheck.function_scoped_fixture]}
 
 
 @settings(max_examples=8, derandomize=True, **FUZZ_SETTINGS)
-@given(mutation=mutations(largest=64))
-def test_cli_fuzz_trains_or_refuses_in_one_line(capsys, mutation):
-    check_cli(capsys, mutation)
+@given(chosen=changes(largest=64, anything=texts(64), fields=CLI_FIELDS))
+def test_cli_fuzz_trains_or_refuses_in_one_line(capsys, chosen):
+    check_cli(capsys, chosen)
 
 
 @pytest.mark.slow
 @settings(max_examples=150, **FUZZ_SETTINGS)
-@given(mutation=mutations(largest=10**6))
-def test_cli_fuzz_many_examples(capsys, mutation):
-    check_cli(capsys, mutation)
+@given(chosen=changes(largest=10**6, anything=texts(10**6), fields=CLI_FIELDS))
+def test_cli_fuzz_many_examples(capsys, chosen):
+    check_cli(capsys, chosen)
 
 
-def values(largest: int):
+def python_values(largest: int):
     """Python values a caller might pass: numbers of every kind, strings, None, containers."""
-    return st.one_of(
+    scalars = st.one_of(
         st.integers(-5, largest),
         st.floats(allow_nan=True, allow_infinity=True),
         st.booleans(),
         st.none(),
         st.text(max_size=4),
-        st.lists(st.integers(-2, 8), max_size=2),
     )
+    return st.one_of(scalars, st.lists(st.one_of(scalars, st.integers(-2, 8)), max_size=2))
 
 
-def api_arguments(largest: int):
-    """One change to the tiny sweep's arguments: inside the domains half of the time, anything otherwise."""
-    fields = st.sampled_from(["seeds", "total_env_steps", "eval_every", "eval_episodes", "evals_per_chunk"])
-    grid_key = st.one_of(st.sampled_from(GRID_KEYS), st.text(max_size=5))
-    option = st.one_of(st.sampled_from(OPTION_NAMES), st.text(max_size=5))
-    bandit = envs_jax.FAMILIES["bandit"].option_domains
-    return st.one_of(
-        keyed(GRID_DOMAINS, largest).map(lambda kv: ("grid", kv[0], [kv[1]])),
-        keyed(bandit, min(largest, 64)).map(lambda kv: ("env_options", *kv)),
-        st.tuples(
-            st.just("grid"), grid_key, st.one_of(st.lists(values(largest), max_size=2), values(largest))
-        ),
-        st.tuples(st.just("env_options"), option, values(largest)),
-        st.tuples(st.just("field"), fields, values(largest)),
-    )
-
-
-def check_api(change) -> None:
-    arguments = {
-        "env": "bandit",
-        "methods": ("import",),
-        "seeds": 1,
-        "total_env_steps": 40,
-        "eval_episodes": 2,
-    }
-    arguments |= {"env_options": dict(TINY_ENV), "grid": dict(TINY_GRID)}
-    kind, key, value = change
-    if kind == "field":
-        arguments[key] = value
-    else:
-        arguments[kind][key] = value
+def check_api(chosen: list[Change]) -> None:
+    arguments = tiny_arguments(chosen)
     try:
         result = importjax.sweep(**arguments)
     except DomainError as error:
+        assert not must_train(chosen), (arguments, str(error))
         assert "\n" not in str(error) and ": " in str(error), str(error)
         event("refused")
         return
@@ -173,13 +194,13 @@ def check_api(change) -> None:
 
 
 @settings(max_examples=4, derandomize=True, deadline=None)  # each example compiles a program
-@given(change=api_arguments(largest=64))
-def test_api_fuzz_trains_or_raises_a_domain_error(change):
-    check_api(change)
+@given(chosen=changes(largest=64, anything=python_values(64), fields=list(FIELD_DOMAINS)))
+def test_api_fuzz_trains_or_raises_a_domain_error(chosen):
+    check_api(chosen)
 
 
 @pytest.mark.slow
 @settings(max_examples=150, deadline=None)
-@given(change=api_arguments(largest=2000))  # larger valid budgets or seeds are just long runs
-def test_api_fuzz_many_examples(change):
-    check_api(change)
+@given(chosen=changes(largest=2000, anything=python_values(2000), fields=list(FIELD_DOMAINS)))
+def test_api_fuzz_many_examples(chosen):  # larger valid budgets or seeds are just long runs
+    check_api(chosen)
