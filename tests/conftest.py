@@ -9,7 +9,7 @@ CACHE = {
     "persistent_cache_min_entry_size_bytes": 0,
 }
 os.environ.update({f"JAX_{name.upper()}": str(value) for name, value in CACHE.items()})
-# Compiling is most of the suite's time with an empty cache. XLA's older CPU emitters compile a quarter
+# Compiling is most of the suite's time with an empty cache. XLA's older CPU emitters compile it ~30 %
 # faster and run slower, the right trade for tiny test programs; the semantics are XLA's either way.
 TEST_XLA_FLAGS = "--xla_cpu_use_fusion_emitters=false"
 os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {TEST_XLA_FLAGS}".strip()
