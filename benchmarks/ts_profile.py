@@ -1,9 +1,10 @@
 """Where Thompson sampling's time goes: one TS group, and the cost of its Beta belief's sampler.
 
-    python benchmarks/ts_profile.py [--belief sampled|mean] [--method ts]
+    python benchmarks/ts_profile.py [--belief sampled|mean] [--method ts] [--repeats 3]
 times one group (bandit K = 10, hs 32, M = 4, 3 vmapped runs, 50 updates) twice: with an evaluation
-every 10 updates (5 per chunk) and with one per chunk; `--belief mean` replaces the Beta sample by the
-Beta's mean, so the difference is the sampler's share. One JSON line per timing.
+every 10 updates (5 per chunk) and with one per chunk, the best of `--repeats` calls each; `--belief
+mean` replaces the Beta sample by the Beta's mean, so the difference is the sampler's share. One JSON
+line per timing.
 
     python benchmarks/ts_profile.py --sampler-parts
 times one `log_gamma_sample` call on 12,000 elements against drawing the random words the sampler
@@ -61,7 +62,7 @@ def sampler_parts(size: int = 12_000) -> dict:
     }
 
 
-def time_group(method_name: str, eval_every: int, policy: ExecutionPolicy) -> dict:
+def time_group(method_name: str, eval_every: int, policy: ExecutionPolicy, repeats: int = 3) -> dict:
     problem = make_problem("bandit", {"num_arms": 10})
     shape = Shape(hidden_size=32, task_embedding_size=32, episodes_per_update=4)
     method = METHODS[method_name](problem, shape)
@@ -76,10 +77,12 @@ def time_group(method_name: str, eval_every: int, policy: ExecutionPolicy) -> di
     compiled = chunk.lower(state, hparams, num_evals).compile()
     compile_s = time.perf_counter() - started
     jax.block_until_ready(compiled(state, hparams))
-    started = time.perf_counter()
-    final, records = compiled(state, hparams)
-    jax.block_until_ready(records)
-    run_s = time.perf_counter() - started
+    run_s = float("inf")
+    for _ in range(repeats):  # the same chunk from the same state: the best of `repeats` calls
+        started = time.perf_counter()
+        final, records = compiled(state, hparams)
+        jax.block_until_ready(records)
+        run_s = min(run_s, time.perf_counter() - started)
     steps = int(final.env_steps.sum() - state.env_steps.sum())
     return {
         "method": method_name,
@@ -87,6 +90,7 @@ def time_group(method_name: str, eval_every: int, policy: ExecutionPolicy) -> di
         "evaluations": num_evals,
         "compile_s": round(compile_s, 1),
         "run_s": round(run_s, 3),
+        "repeats": repeats,
         "env_steps_per_s": round(steps / run_s),
     }
 
@@ -97,6 +101,7 @@ def main() -> None:
     parser.add_argument("--belief", choices=["sampled", "mean"], default="sampled")
     parser.add_argument("--method", default="ts")
     parser.add_argument("--sampler-parts", action="store_true")
+    parser.add_argument("--repeats", type=int, default=3, help="timed calls per chunk; the best is printed")
     args = parser.parse_args()
     if args.sampler_parts:
         print(json.dumps(sampler_parts()))
@@ -105,7 +110,8 @@ def main() -> None:
         networks.Beta._sample_n = lambda self, key, n: jnp.broadcast_to(self.mean(), (n, *self.batch_shape))
     policy = ExecutionPolicy.for_backend()
     for eval_every in (10, 50):
-        print(json.dumps({"belief": args.belief, **time_group(args.method, eval_every, policy)}), flush=True)
+        timing = time_group(args.method, eval_every, policy, args.repeats)
+        print(json.dumps({"belief": args.belief, **timing}), flush=True)
 
 
 if __name__ == "__main__":
