@@ -1,0 +1,73 @@
+"""TS's evaluation alone (3 runs vmapped, K = 10, 100 + 100 episodes), best of 5 calls, by sampler variant.
+
+    taskset -c 1 python ts_evaluation.py sampled|mean|noloop|barrier
+mean: the Beta's mean in place of its sample; noloop: one proposal and no retry loop, drawn on the
+unflattened shape (not exact); barrier: the sampler with `lax.optimization_barrier` on its words.
+"""
+
+import inspect
+import json
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+
+import importjax.networks as networks
+from importjax.config import Shape, stack_hparams
+from importjax.execution import ExecutionPolicy, configure_cpu_runtime, init_runs
+from importjax.methods import METHODS
+from importjax.problems import make_problem
+from importjax.train import Trainer
+
+configure_cpu_runtime()
+variant = sys.argv[1]
+
+
+def no_loop(key, concentration, retry_proposals=4, retry_share=0.1):
+    d = concentration + 2.0 / 3.0
+    c = 1.0 / jnp.sqrt(9.0 * d)
+    normal_key, uniform_key, boost_key = jax.random.split(key, 3)
+    x = jax.random.normal(normal_key, concentration.shape)
+    u = 1.0 - jax.random.uniform(uniform_key, concentration.shape)
+    v = (1.0 + c * x) ** 3
+    log_v = jnp.log(jnp.where(v > 0, v, 1.0))
+    boost = jnp.log(1.0 - jax.random.uniform(boost_key, concentration.shape)) / concentration
+    return jnp.log(d) + log_v + boost + 0 * u
+
+
+def with_barriers():
+    source = inspect.getsource(networks.log_gamma_sample)
+    uniform = "        u = 1.0 - jax.random.uniform(key_uniform, (proposals, *d.shape))  # in (0, 1]\n"
+    source = source.replace(uniform, uniform + "        x, u = jax.lax.optimization_barrier((x, u))\n")
+    boost = "jnp.log(1.0 - jax.random.uniform(key_boost, alpha.shape))"
+    source = source.replace(boost, f"jax.lax.optimization_barrier({boost})")
+    assert source.count("optimization_barrier") == 2
+    namespace = dict(vars(networks))
+    exec(source, namespace)
+    return namespace["log_gamma_sample"]
+
+
+if variant == "mean":
+    networks.Beta._sample_n = lambda self, key, n: jnp.broadcast_to(self.mean(), (n, *self.batch_shape))
+elif variant == "noloop":
+    networks.log_gamma_sample = no_loop
+elif variant == "barrier":
+    networks.log_gamma_sample = with_barriers()
+problem = make_problem("bandit", {"num_arms": 10})
+shape = Shape(hidden_size=32, task_embedding_size=32, episodes_per_update=4)
+trainer = Trainer(METHODS["ts"](problem, shape), total_env_steps=2**31 - 1, eval_every=10)
+hparams = stack_hparams([{}] * 3)
+keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(3))
+options = ExecutionPolicy.for_backend().jit_compiler_options
+state = init_runs(jax.jit(trainer.init, compiler_options=options), keys, hparams, one_at_a_time=True)
+compiled = (
+    jax.jit(jax.vmap(trainer.evaluate), compiler_options=options).lower(state.params, hparams, keys).compile()
+)
+jax.block_until_ready(compiled(state.params, hparams, keys))
+best = float("inf")
+for _ in range(5):
+    started = time.perf_counter()
+    jax.block_until_ready(compiled(state.params, hparams, keys))
+    best = min(best, time.perf_counter() - started)
+print(json.dumps({"variant": variant, "evaluate_ms": round(best * 1e3, 1)}))
