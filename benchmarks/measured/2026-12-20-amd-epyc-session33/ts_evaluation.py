@@ -1,8 +1,9 @@
 """TS's evaluation alone (3 runs vmapped, K = 10, 100 + 100 episodes), best of 5 calls, by sampler variant.
 
-    taskset -c 1 python ts_evaluation.py sampled|mean|noloop|barrier
+    taskset -c 1 python ts_evaluation.py sampled|mean|noloop|words|barrier
 mean: the Beta's mean in place of its sample; noloop: one proposal and no retry loop, drawn on the
-unflattened shape (not exact); barrier: the sampler with `lax.optimization_barrier` on its words.
+unflattened shape (not exact); words: the first round's words alone (not a sample); barrier: the
+sampler with `lax.optimization_barrier` on its words.
 """
 
 import inspect
@@ -36,6 +37,15 @@ def no_loop(key, concentration, retry_proposals=4, retry_share=0.1):
     return jnp.log(d) + log_v + boost + 0 * u
 
 
+def words_only(key, concentration, retry_proposals=4, retry_share=0.1):
+    """The first round's words alone, on the flattened shape as the sampler draws them (not a sample)."""
+    alpha = concentration.reshape(-1)
+    normal_key, uniform_key, boost_key = jax.random.split(key, 3)
+    words = jax.random.normal(normal_key, alpha.shape) + jax.random.uniform(uniform_key, alpha.shape)
+    words = words + jax.random.uniform(boost_key, alpha.shape)
+    return (jnp.log(alpha) + 1e-3 * words).reshape(concentration.shape)
+
+
 def with_barriers():
     source = inspect.getsource(networks.log_gamma_sample)
     uniform = "        u = 1.0 - jax.random.uniform(key_uniform, (proposals, *d.shape))  # in (0, 1]\n"
@@ -52,6 +62,8 @@ if variant == "mean":
     networks.Beta._sample_n = lambda self, key, n: jnp.broadcast_to(self.mean(), (n, *self.batch_shape))
 elif variant == "noloop":
     networks.log_gamma_sample = no_loop
+elif variant == "words":
+    networks.log_gamma_sample = words_only
 elif variant == "barrier":
     networks.log_gamma_sample = with_barriers()
 problem = make_problem("bandit", {"num_arms": 10})
