@@ -14,7 +14,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
-import numpy as np
 import tyro
 
 from envs_jax import FAMILIES
@@ -142,16 +141,23 @@ def scores_so_far(sweep: Sweep) -> dict[str, tuple[float, float]]:
 
 
 class Progress:
-    """A tqdm bar over env steps with steps/s, ETA and the selected validation score so far per method."""
+    """A tqdm bar over the env steps of the furthest-behind run, since the sweep ends with it, with
+    steps/s, ETA and the selected validation score so far per method. Its rate counts from the first
+    chunk this process finished, so a resumed sweep's earlier steps and the first compile do not
+    inflate it."""
 
     def __init__(self, total: int, label: str):
         from tqdm import tqdm
 
+        self.started = False
         self.bar = tqdm(total=total, desc=label, unit="step", unit_scale=True, dynamic_ncols=True)
 
     def __call__(self, sweep: Sweep, chunk: int, elapsed: float) -> None:
-        reached = sweep.env_steps_reached()
-        self.bar.n = int(np.mean([min(steps, sweep.total_env_steps) for steps in reached.values()]))
+        steps = sweep.total_env_steps - sweep.env_steps_left()
+        if not self.started:  # the rate from here: tqdm's is (n - initial) / time since the reset
+            self.bar.reset(total=sweep.total_env_steps)
+            self.bar.initial, self.started = steps, True
+        self.bar.n = steps
         self.bar.set_postfix({k: f"{val:.1f}" for k, (val, _) in scores_so_far(sweep).items()}, refresh=False)
         self.bar.refresh()
 

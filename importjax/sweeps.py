@@ -99,6 +99,18 @@ class Sweep:
             reached[name] = min(reached.get(name, steps), steps)
         return reached
 
+    def env_steps_left(self) -> int:
+        """The env steps the furthest-behind run still has to take (0 once every run is done): what a
+        progress bar's ETA needs, since the sweep ends with its slowest run. A run that needs no more
+        chunks (its budget spent, diverged, or a method that does not learn) has none left."""
+        left = [
+            np.where(run.progress.done, 0, np.maximum(self.total_env_steps - run.progress.env_steps, 0))[
+                : run.num_runs
+            ].max()
+            for _, run in self.group_runs
+        ]
+        return int(max(left, default=0))
+
     def runs_between_evaluations(self) -> tuple[int, int]:
         """(runs whose budget ended inside an evaluation period, runs that learn). A larger budget
         continues such a run from there, so its later evaluations fall at other updates than in a run

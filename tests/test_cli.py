@@ -9,7 +9,7 @@ import matplotlib.image
 import orbax.checkpoint as ocp
 import pytest
 
-from importjax.cli import enable_compilation_cache, main
+from importjax.cli import Progress, enable_compilation_cache, main
 from importjax.presets import PRESETS
 from importjax.runs import run_sweep
 from importjax.spec import SweepSpec
@@ -52,6 +52,30 @@ def test_sweep_writes_every_file_of_the_run_directory(tmp_path, capsys):
     restored = manager.restore(manager.latest_step())
     assert "states" in restored and "records" in restored
     assert "| IMPORT(β>0) |" in (out / "table.md").read_text()
+
+
+def test_progress_follows_the_slowest_run_and_rates_this_process_only(tmp_path):
+    """UCB needs no chunks, so the bar is IMPORT's slowest run; after a resume, the steps made before
+    it are the bar's `initial`, which tqdm's rate and ETA leave out."""
+    spec = SweepSpec("bandit", TINY_ENV, ("import", "ucb"), 2, 800, TINY_GRID, 5, 10, 1)
+    config, out, seen = {"command": "sweep", **spec.to_json()}, tmp_path / "run", []
+
+    def record(bar):
+        def progress(sweep, chunk, elapsed):
+            bar(sweep, chunk, elapsed)
+            seen.append((bar.bar.initial, bar.bar.n, sweep.env_steps_reached()["import"]))
+
+        return progress
+
+    assert (
+        run_sweep(Sweep.create(spec), out, config, progress=record(Progress(800, "")), stop_after=1) is None
+    )
+    ((first_initial, first_n, first_import),) = seen
+    assert first_initial == first_n == first_import == 200  # one chunk: 5 updates of 4 episodes of 10 steps
+    run_sweep(Sweep.create(spec), out, config, resume=True, progress=record(Progress(800, "")))
+    resumed = seen[1:]
+    assert [n for _, n, _ in resumed] == [400, 600, 800] == [steps for _, _, steps in resumed]
+    assert {initial for initial, _, _ in resumed} == {400}  # from the first chunk after the resume
 
 
 def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path):
