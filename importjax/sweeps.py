@@ -103,13 +103,11 @@ class Sweep:
         """The env steps the furthest-behind run still has to take (0 once every run is done): what a
         progress bar's ETA needs, since the sweep ends with its slowest run. A run that needs no more
         chunks (its budget spent, diverged, or a method that does not learn) has none left."""
-        left = [
-            np.where(run.progress.done, 0, np.maximum(self.total_env_steps - run.progress.env_steps, 0))[
-                : run.num_runs
-            ].max()
-            for _, run in self.group_runs
-        ]
-        return int(max(left, default=0))
+        left = 0
+        for _, run in self.group_runs:
+            steps, done = run.progress.env_steps[: run.num_runs], run.progress.done[: run.num_runs]
+            left = max(left, int(np.max(np.where(done, 0, self.total_env_steps - steps), initial=0)))
+        return left
 
     def runs_between_evaluations(self) -> tuple[int, int]:
         """(runs whose budget ended inside an evaluation period, runs that learn). A larger budget
