@@ -62,7 +62,9 @@ def sampler_parts(size: int = 12_000) -> dict:
     }
 
 
-def time_group(method_name: str, eval_every: int, policy: ExecutionPolicy, repeats: int = 3) -> dict:
+def group_program(method_name: str, eval_every: int, policy: ExecutionPolicy, updates: int = 50):
+    """One group's chunk program (bandit K = 10, hs 32, M = 4, 3 vmapped runs, `updates` updates with an
+    evaluation every `eval_every`), compiled: (compiled, its initial state, hparams, compile seconds)."""
     problem = make_problem("bandit", {"num_arms": 10})
     shape = Shape(hidden_size=32, task_embedding_size=32, episodes_per_update=4)
     method = METHODS[method_name](problem, shape)
@@ -71,11 +73,14 @@ def time_group(method_name: str, eval_every: int, policy: ExecutionPolicy, repea
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(3))
     options = policy.jit_compiler_options
     state = init_runs(jax.jit(trainer.init, compiler_options=options), keys, hparams, one_at_a_time=True)
-    num_evals = 50 // eval_every
     chunk = jax.jit(jax.vmap(trainer.chunk, in_axes=(0, 0, None)), static_argnums=2, compiler_options=options)
     started = time.perf_counter()
-    compiled = chunk.lower(state, hparams, num_evals).compile()
-    compile_s = time.perf_counter() - started
+    compiled = chunk.lower(state, hparams, updates // eval_every).compile()
+    return compiled, state, hparams, time.perf_counter() - started
+
+
+def time_group(method_name: str, eval_every: int, policy: ExecutionPolicy, repeats: int = 3) -> dict:
+    compiled, state, hparams, compile_s = group_program(method_name, eval_every, policy)
     jax.block_until_ready(compiled(state, hparams))
     run_s = float("inf")
     for _ in range(repeats):  # the same chunk from the same state: the best of `repeats` calls
@@ -87,7 +92,7 @@ def time_group(method_name: str, eval_every: int, policy: ExecutionPolicy, repea
     return {
         "method": method_name,
         "updates": 50,
-        "evaluations": num_evals,
+        "evaluations": 50 // eval_every,
         "compile_s": round(compile_s, 1),
         "run_s": round(run_s, 3),
         "repeats": repeats,

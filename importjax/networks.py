@@ -284,7 +284,7 @@ class Beta(distrax.Beta):
         shape = (n, *self.batch_shape)
         concentrations = jnp.stack([jnp.broadcast_to(self.alpha, shape), jnp.broadcast_to(self.beta, shape)])
         log_1, log_0 = log_gamma_sample(key, concentrations)  # both Gammas from one call: one while loop
-        return jnp.exp(log_1 - jnp.logaddexp(log_1, log_0))
+        return jax.nn.sigmoid(log_1 - log_0)  # G₁ / (G₁ + G₀), without logaddexp's slow log1p
 
 
 def belief_distribution(kind: str, raw: jax.Array) -> distrax.Distribution:
