@@ -143,7 +143,15 @@ class TaskEnvironment(environment.Environment):
 
     def step_env(self, key: jax.Array, state: Any, action: jax.Array, params: Any):
         """Dynamics under μ_t, then a task change with probability rho; the episode goes on either way."""
-        return self._step(draw_uniforms(key, self._step_uniforms), state, action, params)[0]
+        return self.step_from_uniforms(self.step_randoms(key), state, action, params)
+
+    def step_randoms(self, key: jax.Array) -> jax.Array:
+        """The U[0, 1) numbers `step_env` draws from `key`: a rollout may draw every step's at once."""
+        return draw_uniforms(key, self._step_uniforms)
+
+    def step_from_uniforms(self, uniforms: jax.Array, state: Any, action: jax.Array, params: Any):
+        """`step_env` given its randoms (`step_randoms(key)`)."""
+        return self._step(uniforms, state, action, params)[0]
 
     @property
     def _step_uniforms(self) -> int:

@@ -44,12 +44,19 @@ class Categorical:
     def distribution(self, outputs: jax.Array) -> distrax.Distribution:
         return distrax.Categorical(logits=outputs)
 
-    def sample(self, key: jax.Array, outputs: jax.Array) -> jax.Array:
-        """Sample softmax(logits) by inverse CDF, one uniform per row: distrax's Gumbel trick draws one
-        per action, and at K = 10 arms that sampling alone was a quarter of a training step."""
+    def noise(self, key: jax.Array, batch_shape: tuple[int, ...]) -> jax.Array:
+        """The randoms of a batch of samples: one uniform per sample (distrax's Gumbel trick draws one
+        per action, and at K = 10 arms that sampling alone was a quarter of a training step)."""
+        return jax.random.uniform(key, (*batch_shape, 1))
+
+    def sample_from_noise(self, noise: jax.Array, outputs: jax.Array) -> jax.Array:
+        """Sample softmax(logits) by inverse CDF."""
         cdf = jnp.cumsum(jax.nn.softmax(outputs), -1)
-        uniform = jax.random.uniform(key, (*outputs.shape[:-1], 1)) * cdf[..., -1:]
+        uniform = noise * cdf[..., -1:]
         return jnp.minimum(jnp.sum(cdf <= uniform, -1), outputs.shape[-1] - 1).astype(jnp.int32)
+
+    def sample(self, key: jax.Array, outputs: jax.Array) -> jax.Array:
+        return self.sample_from_noise(self.noise(key, outputs.shape[:-1]), outputs)
 
     def first_action(self, num_envs: int) -> jax.Array:
         """The 'previous action' at an episode's first step: −1, read as a zero one-hot."""
@@ -86,8 +93,17 @@ class Gaussian:
         mean, log_std = jnp.split(outputs, 2, -1)
         return distrax.MultivariateNormalDiag(mean, jnp.exp(log_std))
 
+    def noise(self, key: jax.Array, batch_shape: tuple[int, ...]) -> jax.Array:
+        """The randoms of a batch of samples: a standard normal per dimension, as distrax draws them."""
+        return jax.random.normal(key, (*batch_shape, self.action_dim))
+
+    def sample_from_noise(self, noise: jax.Array, outputs: jax.Array) -> jax.Array:
+        mean, log_std = jnp.split(outputs, 2, -1)
+        return mean + jnp.exp(log_std) * noise
+
     def sample(self, key: jax.Array, outputs: jax.Array) -> jax.Array:
-        return self.distribution(outputs).sample(seed=key)
+        """distrax's `distribution(outputs).sample(seed=key)`, bit for bit."""
+        return self.sample_from_noise(self.noise(key, outputs.shape[:-1]), outputs)
 
     def first_action(self, num_envs: int) -> jax.Array:
         return jnp.zeros((num_envs, self.action_dim), jnp.float32)

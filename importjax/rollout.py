@@ -154,36 +154,48 @@ def rollout_together(
     key_reset, key_steps, key_final = jax.random.split(key, 3)
     obs, env_state = jax.vmap(env.reset_env)(jax.random.split(key_reset, num_envs), env_params)
 
-    def act(carries, obs, prev_action, task, key):
-        """Every policy on its own rows; returns the new carries and one StepOutput per policy."""
+    def policy_keys(key):
+        """Policy i's key of a step from the step's act key."""
+        return tuple(jax.random.fold_in(key, i) for i in range(len(behaviours)))
+
+    def act(carries, obs, prev_action, task, keys):
+        """Every policy on its own rows with its own key; the new carries and one StepOutput per policy."""
         results = [
-            policy.act(carry, obs[a:b], prev_action[a:b], task[a:b], jax.random.fold_in(key, i))
-            for i, ((policy, _), carry, (a, b)) in enumerate(zip(behaviours, carries, rows, strict=True))
+            policy.act(carry, obs[a:b], prev_action[a:b], task[a:b], key)
+            for (policy, _), carry, (a, b), key in zip(behaviours, carries, rows, keys, strict=True)
         ]
         return tuple(carry for carry, _ in results), tuple(out for _, out in results)
 
-    def step(loop, key):
-        env_state, obs, prev_action, carries, alive = loop
+    def step_randoms(key):
+        """A step's randoms: each policy's key, the action sample's noise and each environment's."""
         key_act, key_sample, key_env = jax.random.split(key, 3)
+        env_randoms = jax.vmap(env.step_randoms)(jax.random.split(key_env, num_envs))
+        return policy_keys(key_act), head.noise(key_sample, (num_envs,)), env_randoms
+
+    def step(loop, randoms):
+        env_state, obs, prev_action, carries, alive = loop
+        act_keys, action_noise, env_randoms = randoms
         task = jax.vmap(env.task)(env_state)
-        carries, outs = act(carries, obs, prev_action, task, key_act)
+        carries, outs = act(carries, obs, prev_action, task, act_keys)
         # A sampled action carries no gradient: the loss is a score-function (REINFORCE/A2C) estimate, and
         # a Gaussian's reparameterised sample would otherwise leak a pathwise gradient into it.
         outputs = jnp.concatenate([out.policy_outputs for out in outs])
-        action = jax.lax.stop_gradient(head.sample(key_sample, outputs))
-        next_obs, env_state, reward, terminated, _ = jax.vmap(env.step_env)(
-            jax.random.split(key_env, num_envs), env_state, head.env_action(action), env_params
+        action = jax.lax.stop_gradient(head.sample_from_noise(action_noise, outputs))
+        next_obs, env_state, reward, terminated, _ = jax.vmap(env.step_from_uniforms)(
+            env_randoms, env_state, head.env_action(action), env_params
         )
-        record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, outs, key_act)
+        record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, outs, act_keys)
         return (env_state, next_obs, action, carries, alive & ~terminated), record
 
     carries = tuple(policy.initial_carry(n) for policy, n in behaviours)
     init = (env_state, obs, head.first_action(num_envs), carries, jnp.ones((num_envs,), bool))
-    (env_state, obs, prev_action, carries, alive), records = jax.lax.scan(
-        step, init, jax.random.split(key_steps, num_steps)
-    )
+    # Every step's keys and randoms are drawn before the loop, in a few hashes of T steps' each: on the
+    # CPU each threefry call inside the loop body is a loop of its own, costly at the paper's small
+    # batches. They are the numbers each step would draw from its own key, bit for bit.
+    randoms = jax.vmap(step_randoms)(jax.random.split(key_steps, num_steps))
+    (env_state, obs, prev_action, carries, alive), records = jax.lax.scan(step, init, randoms)
     *per_env, outs, act_keys = records
-    _, finals = act(carries, obs, prev_action, jax.vmap(env.task)(env_state), key_final)
+    _, finals = act(carries, obs, prev_action, jax.vmap(env.task)(env_state), policy_keys(key_final))
     trajectories = []
     for i, (out, final, (a, b)) in enumerate(zip(outs, finals, rows, strict=True)):
         obs_t, prev_t, actions, rewards, alive_t, terminated, tasks = (x[:, a:b] for x in per_env)
@@ -200,7 +212,7 @@ def rollout_together(
                 values=out.value,
                 extras=out.extras,
                 bootstrap_value=jnp.where(alive[a:b], final.value, 0.0),
-                act_keys=jax.vmap(lambda k, i=i: jax.random.fold_in(k, i))(act_keys),
+                act_keys=act_keys[i],
             )
         )
     return trajectories

@@ -324,3 +324,59 @@ def test_evaluating_through_the_observation_table_equals_encoding_every_frame():
     np.testing.assert_array_equal(tabulated.actions, direct.actions)
     np.testing.assert_array_equal(tabulated.episode_returns(), direct.episode_returns())
     assert tabulated.obs.shape == (problem.num_steps, 16)  # rows of the table, not frames
+
+
+@pytest.mark.parametrize("family", ["bandit", "cartpole", "pendulum"])
+def test_rollout_draws_before_its_loop_the_randoms_each_step_draws_from_its_own_key(family):
+    """`rollout_together` draws every step's keys, action noise and env randoms before its scan; its
+    trajectories are those of a step-by-step loop that draws each from the step's own key."""
+    from importjax.rollout import Policy, StepOutput, batch_params, rollout_together
+
+    problem = make_problem(family, {"max_steps_in_episode": 12})
+    env, head, steps = problem.env, problem.action_head, 12
+    width = head.mean_size + head.log_std_size
+
+    def policy(scale):  # its outputs depend on the observation, the memory and the key it is given
+        def readout(carry, obs, task, key):
+            noise = jax.random.normal(key, (obs.shape[0], width))
+            return StepOutput(scale * (carry + noise + obs.sum(-1, keepdims=True)), carry[:, 0])
+
+        return Policy(
+            initial_carry=lambda n: jnp.zeros((n, width)),
+            readout=readout,
+            memory_input=lambda obs, prev_action: jnp.tanh(obs.mean(-1, keepdims=True)),
+            memory_step=lambda carry, memory_input: 0.5 * carry + memory_input,
+        )
+
+    behaviours, rows, key = (
+        [(policy(1.0), 3), (policy(-0.5), 2)],
+        [slice(0, 3), slice(3, 5)],
+        jax.random.PRNGKey(7),
+    )
+    got = jax.jit(lambda k: rollout_together(env, problem.env_params, behaviours, k, steps))(key)
+
+    params = batch_params(problem.env_params, 5)
+    key_reset, key_steps, _ = jax.random.split(key, 3)
+    obs, state = jax.vmap(env.reset_env)(jax.random.split(key_reset, 5), params)
+    carries, prev_action = [p.initial_carry(n) for p, n in behaviours], head.first_action(5)
+    expected = []
+    for key_step in jax.random.split(key_steps, steps):
+        key_act, key_sample, key_env = jax.random.split(key_step, 3)
+        task, outputs = jax.vmap(env.task)(state), []
+        for i, ((p, _), r) in enumerate(zip(behaviours, rows, strict=True)):
+            carries[i], out = p.act(
+                carries[i], obs[r], prev_action[r], task[r], jax.random.fold_in(key_act, i)
+            )
+            outputs.append(out.policy_outputs)
+        prev_action = head.sample(key_sample, jnp.concatenate(outputs))
+        step = jax.vmap(env.step_env)(
+            jax.random.split(key_env, 5), state, head.env_action(prev_action), params
+        )
+        expected.append((prev_action, task, step[2]))
+        obs, state = step[:2]
+    for name, column in zip(["actions", "tasks", "rewards"], zip(*expected, strict=True), strict=True):
+        together = jnp.concatenate([getattr(got[0], name), getattr(got[1], name)], 1)
+        alive = jnp.concatenate([got[0].alive, got[1].alive], 1)
+        reference = jnp.stack(column) * (alive if name == "rewards" else 1)
+        # Integer actions match exactly; floats up to the jitted loop's rounding against eager steps.
+        np.testing.assert_allclose(together, reference, rtol=1e-5, atol=1e-6, err_msg=name)
