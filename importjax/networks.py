@@ -13,8 +13,9 @@ Groups (the names gradient-routing contracts speak of):
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import distrax
 import flax.linen as nn
@@ -222,17 +223,46 @@ class BeliefHead(nn.Module):
         return nn.Dense(outputs)(history)
 
 
-def log_gamma_sample(
-    key: jax.Array, concentration: jax.Array, retry_proposals: int = 4, retry_share: float = 0.1
-) -> jax.Array:
-    """log of an exact Gamma(concentration, 1) sample per element, vectorised.
+class GammaRandoms(NamedTuple):
+    """`log_gamma_sample`'s random words for `size` elements, drawn ahead of the concentrations: its
+    first proposal, its first retry round (`retry_proposals` per gathered slot), the boost's uniform,
+    and the key of any later round (drawn only when that round runs)."""
+
+    first_normal: jax.Array  # (size,)
+    first_uniform: jax.Array  # (size,), in (0, 1]
+    retry_normal: jax.Array  # (retry_proposals, capacity)
+    retry_uniform: jax.Array  # (retry_proposals, capacity), in (0, 1]
+    boost_uniform: jax.Array  # (size,), in (0, 1]
+    key_rounds: jax.Array
+
+
+def _proposal_words(key: jax.Array, shape: tuple[int, ...]) -> tuple[jax.Array, jax.Array]:
+    key_normal, key_uniform = jax.random.split(key)
+    return jax.random.normal(key_normal, shape), 1.0 - jax.random.uniform(key_uniform, shape)
+
+
+def gamma_randoms(
+    key: jax.Array, size: int, retry_proposals: int = 4, retry_share: float = 0.1
+) -> GammaRandoms:
+    """The words of `size` Gamma samples (`log_gamma_from_randoms`), which a rollout draws for all its
+    steps before its loop: inside a loop on the CPU each threefry call is a loop of its own."""
+    key_first, key_rounds, key_boost = jax.random.split(key, 3)
+    capacity = int(retry_share * size) + 16
+    first = _proposal_words(key_first, (1, size))
+    retry = _proposal_words(jax.random.fold_in(key_rounds, 0), (retry_proposals, capacity))
+    boost = 1.0 - jax.random.uniform(key_boost, (size,))
+    return GammaRandoms(first[0][0], first[1][0], *retry, boost, key_rounds)
+
+
+def log_gamma_from_randoms(randoms: GammaRandoms, concentration: jax.Array) -> jax.Array:
+    """log of an exact Gamma(concentration, 1) sample per element, vectorised, from `gamma_randoms`.
 
     Marsaglia and Tsang's rejection sampler for Gamma(α + 1), times U^(1/α) (exact for every α > 0),
     in log space so that small α does not underflow. The random words are what it costs on the CPU, so
-    it draws few: one proposal per element, accepted at a rate ≥ 0.95; then, while some element has
-    none accepted (a while loop, usually one round), the rejected elements, up to `retry_share` of them
-    per round, gathered and given `retry_proposals` more each. Each element takes the first accepted
-    proposal of its own independent sequence, so the sample is exact.
+    it draws few: one proposal per element, accepted at a rate ≥ 0.95; then the rejected elements, up
+    to `capacity` of them, gathered and given `retry_proposals` more each; then, while some element has
+    none accepted (a while loop that rarely runs), further such rounds from `key_rounds`. Each element
+    takes the first accepted proposal of its own independent sequence, so the sample is exact.
     jax.random.gamma runs a while loop per element, which under vmap and scan costs every element the
     slowest one's iterations; this was most of Thompson sampling's time on the bandits.
     """
@@ -240,31 +270,21 @@ def log_gamma_sample(
     size = alpha.shape[0]
     d = alpha + 1.0 - 1.0 / 3.0
     c = 1.0 / jnp.sqrt(9.0 * d)
-    key_first, key_rounds, key_boost = jax.random.split(key, 3)
+    retry_proposals, capacity = randoms.retry_normal.shape
 
-    def propose(key, d, c, proposals):
-        """Whether any of `proposals` candidates per element was accepted, and the first accepted."""
-        key_normal, key_uniform = jax.random.split(key)
-        x = jax.random.normal(key_normal, (proposals, *d.shape))
-        u = 1.0 - jax.random.uniform(key_uniform, (proposals, *d.shape))  # in (0, 1]
+    def propose(x, u, d, c):
+        """Whether any of the candidates (rows) per element was accepted, and the first accepted."""
         v = (1.0 + c * x) ** 3
         log_v = jnp.log(jnp.where(v > 0, v, 1.0))
         accepted = (v > 0) & (jnp.log(u) < 0.5 * x**2 + d - d * v + d * log_v)
         first = jnp.argmax(accepted, 0)
         return accepted.any(0), jnp.take_along_axis(log_v, first[None], 0)[0]
 
-    done, log_v = propose(key_first, d, c, 1)
-    capacity = int(retry_share * size) + 16
-
-    def retry(loop):
-        round_index, done, log_v = loop
+    def retry(round_index, done, log_v, x, u):
         # Padding rows hold the index `size`: their gathers clip and their scatters are dropped.
         (rejected,) = jnp.nonzero(~done, size=capacity, fill_value=size)
         retried, retry_log_v = propose(
-            jax.random.fold_in(key_rounds, round_index),
-            jnp.take(d, rejected, mode="clip"),
-            jnp.take(c, rejected, mode="clip"),
-            retry_proposals,
+            x, u, jnp.take(d, rejected, mode="clip"), jnp.take(c, rejected, mode="clip")
         )
         return (
             round_index + 1,
@@ -272,9 +292,31 @@ def log_gamma_sample(
             log_v.at[rejected].set(retry_log_v, mode="drop"),
         )
 
-    _, _, log_v = jax.lax.while_loop(lambda loop: ~jnp.all(loop[1]), retry, (0, done, log_v))
-    boost = jnp.log(1.0 - jax.random.uniform(key_boost, alpha.shape)) / alpha
+    def later_round(loop):
+        words = _proposal_words(jax.random.fold_in(randoms.key_rounds, loop[0]), (retry_proposals, capacity))
+        return retry(*loop, *words)
+
+    done, log_v = propose(randoms.first_normal[None], randoms.first_uniform[None], d, c)
+    loop = retry(0, done, log_v, randoms.retry_normal, randoms.retry_uniform)
+    _, _, log_v = jax.lax.while_loop(lambda loop: ~jnp.all(loop[1]), later_round, loop)
+    boost = jnp.log(randoms.boost_uniform) / alpha
     return (jnp.log(d) + log_v + boost).reshape(concentration.shape)
+
+
+def log_gamma_sample(
+    key: jax.Array, concentration: jax.Array, retry_proposals: int = 4, retry_share: float = 0.1
+) -> jax.Array:
+    """log of an exact Gamma(concentration, 1) sample per element (`log_gamma_from_randoms`)."""
+    randoms = gamma_randoms(key, concentration.size, retry_proposals, retry_share)
+    return log_gamma_from_randoms(randoms, concentration)
+
+
+def beta_from_randoms(
+    randoms: GammaRandoms, concentration1: jax.Array, concentration0: jax.Array
+) -> jax.Array:
+    """A Beta(concentration1, concentration0) sample per element from the words of twice as many Gammas."""
+    log_1, log_0 = log_gamma_from_randoms(randoms, jnp.stack([concentration1, concentration0]))
+    return jax.nn.sigmoid(log_1 - log_0)  # G₁ / (G₁ + G₀), without logaddexp's slow log1p
 
 
 class Beta(distrax.Beta):
@@ -282,9 +324,8 @@ class Beta(distrax.Beta):
 
     def _sample_n(self, key: jax.Array, n: int) -> jax.Array:
         shape = (n, *self.batch_shape)
-        concentrations = jnp.stack([jnp.broadcast_to(self.alpha, shape), jnp.broadcast_to(self.beta, shape)])
-        log_1, log_0 = log_gamma_sample(key, concentrations)  # both Gammas from one call: one while loop
-        return jax.nn.sigmoid(log_1 - log_0)  # G₁ / (G₁ + G₀), without logaddexp's slow log1p
+        alpha, beta = jnp.broadcast_to(self.alpha, shape), jnp.broadcast_to(self.beta, shape)
+        return beta_from_randoms(gamma_randoms(key, 2 * alpha.size), alpha, beta)
 
 
 def belief_distribution(kind: str, raw: jax.Array) -> distrax.Distribution:
@@ -300,6 +341,31 @@ def belief_distribution(kind: str, raw: jax.Array) -> distrax.Distribution:
     if kind == "Categorical":
         return distrax.Categorical(logits=raw)
     raise ValueError(f"belief kind: got {kind!r}, allowed: {', '.join(BELIEF_KINDS)}")
+
+
+def belief_noise(kind: str, key: jax.Array, batch_shape: tuple[int, ...], task_dim: int) -> Any:
+    """The randoms of a batch of belief samples (`belief_sample`), drawn from `key` as distrax would."""
+    shape = (*batch_shape, task_dim)
+    if kind == "Beta":
+        return gamma_randoms(key, 2 * math.prod(shape))
+    if kind == "Normal":
+        return jax.random.normal(key, shape)
+    if kind == "Bernoulli":
+        return jax.random.uniform(key, shape)
+    return key  # Categorical: distrax's own draw, from the key
+
+
+def belief_sample(kind: str, raw: jax.Array, noise: Any) -> jax.Array:
+    """A sample of `belief_distribution(kind, raw)` from `belief_noise`: distrax's sample, bit for bit."""
+    if kind == "Beta":
+        concentration1, concentration0 = jnp.split(jax.nn.softplus(raw) + 1e-3, 2, -1)
+        return beta_from_randoms(noise, concentration1, concentration0)
+    if kind == "Normal":
+        mean, variance = jnp.split(raw, 2, -1)
+        return mean + (jnp.sqrt(jax.nn.sigmoid(variance)) + 1e-3) * noise
+    if kind == "Bernoulli":
+        return jnp.less(noise, jax.nn.sigmoid(raw)).astype(jnp.int32)
+    return belief_distribution(kind, raw).sample(seed=noise)
 
 
 def belief_target(kind: str, task: jax.Array) -> jax.Array:

@@ -39,6 +39,10 @@ def _no_memory_step(carry: Any, memory_input: Any) -> Any:
     return carry
 
 
+def _the_key(key: jax.Array, num_envs: int) -> jax.Array:
+    return key
+
+
 class Policy(NamedTuple):
     """A behaviour for N episodes: a memory recurrence and the memoryless parts around it.
 
@@ -49,7 +53,9 @@ class Policy(NamedTuple):
     - `encode(obs)`: what the other parts read of s_t (e.g. each group's state block);
     - `memory_input(encoded, prev_action)`: the recurrence's input at a step;
     - `memory_step(carry, memory_input)`: the memory after the step's input (z_t);
-    - `readout(carry, encoded, task, key)`: the step's StepOutput from that memory.
+    - `readout(carry, encoded, task, randoms)`: the step's StepOutput from that memory;
+    - `draw(key, n)`: the randoms `readout` uses at a step of n episodes (by default the key itself), which
+      a rollout draws for all its steps before its loop.
     """
 
     initial_carry: Callable[[int], Any]
@@ -57,12 +63,13 @@ class Policy(NamedTuple):
     encode: Callable[[jax.Array], Any] = _raw
     memory_input: Callable[[Any, jax.Array], Any] = _no_memory_input
     memory_step: Callable[[Any, Any], Any] = _no_memory_step
+    draw: Callable[[jax.Array, int], Any] = _the_key
 
-    def act(self, carry: Any, obs: jax.Array, prev_action: jax.Array, task: jax.Array, key: jax.Array):
-        """One step for N environments: (new carry, StepOutput)."""
+    def act(self, carry: Any, obs: jax.Array, prev_action: jax.Array, task: jax.Array, randoms: Any):
+        """One step for N environments, given the step's `draw`: (new carry, StepOutput)."""
         encoded = self.encode(obs)
         carry = self.memory_step(carry, self.memory_input(encoded, prev_action))
-        return carry, self.readout(carry, encoded, task, key)
+        return carry, self.readout(carry, encoded, task, randoms)
 
 
 class Trajectory(NamedTuple):
@@ -154,29 +161,30 @@ def rollout_together(
     key_reset, key_steps, key_final = jax.random.split(key, 3)
     obs, env_state = jax.vmap(env.reset_env)(jax.random.split(key_reset, num_envs), env_params)
 
-    def policy_keys(key):
-        """Policy i's key of a step from the step's act key."""
-        return tuple(jax.random.fold_in(key, i) for i in range(len(behaviours)))
+    def policy_randoms(key):
+        """Each policy's key of a step (`fold_in(key, i)`, from the step's act key) and its draw."""
+        keys = tuple(jax.random.fold_in(key, i) for i in range(len(behaviours)))
+        return keys, tuple(policy.draw(k, n) for (policy, n), k in zip(behaviours, keys, strict=True))
 
-    def act(carries, obs, prev_action, task, keys):
-        """Every policy on its own rows with its own key; the new carries and one StepOutput per policy."""
+    def act(carries, obs, prev_action, task, draws):
+        """Every policy on its own rows with its own draw; the new carries and one StepOutput per policy."""
         results = [
-            policy.act(carry, obs[a:b], prev_action[a:b], task[a:b], key)
-            for (policy, _), carry, (a, b), key in zip(behaviours, carries, rows, keys, strict=True)
+            policy.act(carry, obs[a:b], prev_action[a:b], task[a:b], draw)
+            for (policy, _), carry, (a, b), draw in zip(behaviours, carries, rows, draws, strict=True)
         ]
         return tuple(carry for carry, _ in results), tuple(out for _, out in results)
 
     def step_randoms(key):
-        """A step's randoms: each policy's key, the action sample's noise and each environment's."""
+        """A step's randoms: each policy's key and draw, the action sample's noise and each environment's."""
         key_act, key_sample, key_env = jax.random.split(key, 3)
         env_randoms = jax.vmap(env.step_randoms)(jax.random.split(key_env, num_envs))
-        return policy_keys(key_act), head.noise(key_sample, (num_envs,)), env_randoms
+        return policy_randoms(key_act), head.noise(key_sample, (num_envs,)), env_randoms
 
     def step(loop, randoms):
         env_state, obs, prev_action, carries, alive = loop
-        act_keys, action_noise, env_randoms = randoms
+        (_, draws), action_noise, env_randoms = randoms
         task = jax.vmap(env.task)(env_state)
-        carries, outs = act(carries, obs, prev_action, task, act_keys)
+        carries, outs = act(carries, obs, prev_action, task, draws)
         # A sampled action carries no gradient: the loss is a score-function (REINFORCE/A2C) estimate, and
         # a Gaussian's reparameterised sample would otherwise leak a pathwise gradient into it.
         outputs = jnp.concatenate([out.policy_outputs for out in outs])
@@ -184,7 +192,7 @@ def rollout_together(
         next_obs, env_state, reward, terminated, _ = jax.vmap(env.step_from_uniforms)(
             env_randoms, env_state, head.env_action(action), env_params
         )
-        record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, outs, act_keys)
+        record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, outs)
         return (env_state, next_obs, action, carries, alive & ~terminated), record
 
     carries = tuple(policy.initial_carry(n) for policy, n in behaviours)
@@ -194,8 +202,9 @@ def rollout_together(
     # batches. They are the numbers each step would draw from its own key, bit for bit.
     randoms = jax.vmap(step_randoms)(jax.random.split(key_steps, num_steps))
     (env_state, obs, prev_action, carries, alive), records = jax.lax.scan(step, init, randoms)
-    *per_env, outs, act_keys = records
-    _, finals = act(carries, obs, prev_action, jax.vmap(env.task)(env_state), policy_keys(key_final))
+    *per_env, outs = records
+    (act_keys, _), _, _ = randoms
+    _, finals = act(carries, obs, prev_action, jax.vmap(env.task)(env_state), policy_randoms(key_final)[1])
     trajectories = []
     for i, (out, final, (a, b)) in enumerate(zip(outs, finals, rows, strict=True)):
         obs_t, prev_t, actions, rewards, alive_t, terminated, tasks = (x[:, a:b] for x in per_env)
@@ -235,5 +244,6 @@ def replay(policy: Policy, trajectory: Trajectory) -> Trajectory:
 
     initial = policy.initial_carry(trajectory.num_episodes)
     _, carries = jax.lax.scan(step, initial, inputs, length=trajectory.alive.shape[0])
-    out = jax.vmap(policy.readout)(carries, encoded, trajectory.tasks, trajectory.act_keys)
+    draws = jax.vmap(policy.draw, (0, None))(trajectory.act_keys, trajectory.num_episodes)
+    out = jax.vmap(policy.readout)(carries, encoded, trajectory.tasks, draws)
     return trajectory._replace(policy_outputs=out.policy_outputs, values=out.value, extras=out.extras)

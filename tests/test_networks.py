@@ -56,3 +56,21 @@ def test_the_pixel_encoder_keeps_flaxs_parameters_and_function():
     assert jax.tree.structure(params) == jax.tree.structure(reference)  # checkpoints stay readable
     jax.tree.map(np.testing.assert_array_equal, params, reference)  # and the initialisation the same
     np.testing.assert_allclose(ours.apply(params, frames), xla.apply(params, frames), rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("kind", ["Beta", "Normal", "Bernoulli", "Categorical"])
+def test_a_belief_sample_from_randoms_drawn_ahead_is_distraxs_sample_bit_for_bit(kind):
+    """A rollout draws every step's belief randoms before its loop (`belief_noise`); the sample they
+    give (`belief_sample`) is the belief distribution's own sample from the same key."""
+    from importjax.networks import belief_distribution, belief_noise, belief_sample
+
+    raw = 3.0 * jax.random.normal(jax.random.PRNGKey(1), (50, 8 if kind in ("Beta", "Normal") else 4))
+    for seed in range(3):
+        key = jax.random.PRNGKey(seed)
+        expected = belief_distribution(kind, raw).sample(seed=key)
+        got = jax.jit(lambda k: belief_sample(kind, raw, belief_noise(kind, k, (50,), 4)))(key)
+        assert got.dtype == expected.dtype
+        np.testing.assert_array_equal(
+            got, jax.jit(lambda k: belief_distribution(kind, raw).sample(seed=k))(key)
+        )
+        np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-6)  # eager rounding

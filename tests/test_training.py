@@ -165,7 +165,9 @@ def test_test_time_policies_do_not_read_the_task(name):
     other_tasks = jax.random.uniform(jax.random.PRNGKey(2), tasks.shape)
 
     def outputs(policy, task):
-        _, step = policy.act(policy.initial_carry(4), obs, prev_actions, task, jax.random.PRNGKey(3))
+        _, step = policy.act(
+            policy.initial_carry(4), obs, prev_actions, task, policy.draw(jax.random.PRNGKey(3), 4)
+        )
         return step.policy_outputs
 
     test_policy = method.test_policy(params, HParams())
@@ -187,7 +189,7 @@ def test_thompson_sampling_draws_a_new_task_sample_at_every_step():
     memory_input = policy.memory_input(encoded, trajectory.prev_actions[0])
     carry = policy.memory_step(policy.initial_carry(4), memory_input)
     first, second = (
-        policy.readout(carry, encoded, trajectory.tasks[0], key).policy_outputs
+        policy.readout(carry, encoded, trajectory.tasks[0], policy.draw(key, 4)).policy_outputs
         for key in jax.random.split(jax.random.PRNGKey(2))
     )
     assert not np.allclose(first, second)  # the key draws μ̃ from the belief: a sample, not its mean
@@ -219,7 +221,7 @@ def test_ucb_and_sliding_window_ucb_indices_by_hand():
     chosen = {}
     for name in ("ucb", "sw-ucb"):
         policy = METHODS[name](problem, problem.shape()).test_policy({}, hparams)
-        logits = policy.readout(carry, None, None, jax.random.PRNGKey(0)).policy_outputs
+        logits = policy.readout(carry, None, None, policy.draw(jax.random.PRNGKey(0), 1)).policy_outputs
         chosen[name] = int(jnp.argmax(logits[0]))
     assert chosen == {"ucb": 0, "sw-ucb": 1}
 
@@ -364,9 +366,8 @@ def test_rollout_draws_before_its_loop_the_randoms_each_step_draws_from_its_own_
         key_act, key_sample, key_env = jax.random.split(key_step, 3)
         task, outputs = jax.vmap(env.task)(state), []
         for i, ((p, _), r) in enumerate(zip(behaviours, rows, strict=True)):
-            carries[i], out = p.act(
-                carries[i], obs[r], prev_action[r], task[r], jax.random.fold_in(key_act, i)
-            )
+            draw = p.draw(jax.random.fold_in(key_act, i), r.stop - r.start)
+            carries[i], out = p.act(carries[i], obs[r], prev_action[r], task[r], draw)
             outputs.append(out.policy_outputs)
         prev_action = head.sample(key_sample, jnp.concatenate(outputs))
         step = jax.vmap(env.step_env)(

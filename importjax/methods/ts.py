@@ -8,7 +8,7 @@ import jax
 
 from importjax.losses import episode_mean
 from importjax.methods.base import INFORMED_BUFFER_SHAPE_KEYS, Method
-from importjax.networks import belief_sample_to_task, belief_target
+from importjax.networks import belief_noise, belief_sample, belief_sample_to_task, belief_target
 from importjax.rollout import Policy
 
 
@@ -26,14 +26,18 @@ class ThompsonSampling(Method):
         networks = self.networks
         kind = networks.belief_kind
 
-        def readout(hidden, encoded, task, key):
-            sample = jax.lax.stop_gradient(networks.belief(params, hidden).sample(seed=key))
+        def draw(key, num_envs):
+            return belief_noise(kind, key, (num_envs,), networks.task_dim)
+
+        def readout(hidden, encoded, task, noise):
+            raw = networks.apply(params, "belief", hidden)
+            sample = jax.lax.stop_gradient(belief_sample(kind, raw, noise))
             latent = networks.apply(
                 params, "task_embedding", belief_sample_to_task(kind, sample, networks.task_dim)
             )
             return self.heads(params, encoded, latent, {"history": hidden})
 
-        return Policy(readout=readout, **self.history_memory(params))
+        return Policy(readout=readout, draw=draw, **self.history_memory(params))
 
     def loss_terms(self, params, hparams, key):
         sampling_episodes, informed_episodes = self.shape.split_episodes()

@@ -44,7 +44,7 @@ class UCB(Method):
             rewards = jnp.where((steps > 0)[:, None], rewards.at[rows, write].set(reward), rewards)
             return actions, rewards, steps + 1
 
-        def readout(carry, obs, task, key):
+        def readout(carry, obs, task, noise):
             actions, rewards, steps = carry
             t = steps - 1  # pulls so far
             in_window = jnp.arange(horizon)[None, :] >= (t[:, None] - window)
@@ -53,13 +53,15 @@ class UCB(Method):
             means = (pulls * rewards[..., None]).sum(1) / jnp.maximum(counts, 1)
             log_t = jnp.log(jnp.maximum(jnp.minimum(t, window), 1.0))[:, None]
             index = means + hparams.ucb_c * jnp.sqrt(log_t / jnp.maximum(counts, 1))
-            noise = jax.random.uniform(key, index.shape)
             index = jnp.where(counts == 0, 1e3 + noise, index + 1e-5 * noise)
             choice = jax.nn.one_hot(jnp.argmax(index, -1), num_arms)
             logits = jnp.where(choice > 0, 0.0, -jnp.inf)
             return StepOutput(logits, jnp.zeros(actions.shape[0]))
 
-        return Policy(initial_carry, readout, memory_input=memory_input, memory_step=memory_step)
+        def draw(key, num_envs):  # the indices' tie-breaking noise
+            return jax.random.uniform(key, (num_envs, num_arms))
+
+        return Policy(initial_carry, readout, memory_input=memory_input, memory_step=memory_step, draw=draw)
 
 
 class SlidingWindowUCB(UCB):
