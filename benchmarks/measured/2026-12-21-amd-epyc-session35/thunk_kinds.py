@@ -1,9 +1,18 @@
 """Thunk events per call of one group's chunk, by HLO opcode kind, and the untraced time per call."""
-import collections, glob, json, re, sys, tempfile, time
+
+import collections
+import glob
+import json
+import re
+import sys
+import tempfile
+import time
+
 sys.path.insert(0, __import__("os").environ.get("CODE", "/work/main") + "/benchmarks")
 import jax
+from profile_lines import self_times, source_lines
 from ts_profile import group_program
-from profile_lines import self_times
+
 from importjax.execution import ExecutionPolicy, configure_cpu_runtime
 
 configure_cpu_runtime()
@@ -25,7 +34,7 @@ d = tempfile.mkdtemp()
 with jax.profiler.trace(d):
     jax.block_until_ready(compiled(state, hparams))
 (f,) = glob.glob(f"{d}/**/*.xplane.pb", recursive=True)
-count = collections.Counter(); 
+count = collections.Counter()
 for plane in jax.profiler.ProfileData.from_file(f).planes:
     for line in plane.lines:
         for e in line.events:
@@ -36,9 +45,29 @@ by_kind = collections.Counter()
 for n, ns in own.items():
     by_kind[kinds[n]] += ns
 total = sum(by_kind.values())
-print(json.dumps({"method": method, "updates": updates, "untraced_s": round(untraced, 3), "traced_s": round(total / 1e9, 3), "events": sum(count.values()), "untraced_us_per_event": round(untraced * 1e6 / sum(count.values()), 2)}))
+print(
+    json.dumps(
+        {
+            "method": method,
+            "updates": updates,
+            "untraced_s": round(untraced, 3),
+            "traced_s": round(total / 1e9, 3),
+            "events": sum(count.values()),
+            "untraced_us_per_event": round(untraced * 1e6 / sum(count.values()), 2),
+        }
+    )
+)
 for k, ns in by_kind.most_common(15):
-    print(json.dumps({"kind": k, "events": count[k], "share": round(ns / total, 3), "traced_us_per_event": round(ns / 1e3 / max(count[k], 1), 2)}))
+    print(
+        json.dumps(
+            {
+                "kind": k,
+                "events": count[k],
+                "share": round(ns / total, 3),
+                "traced_us_per_event": round(ns / 1e3 / max(count[k], 1), 2),
+            }
+        )
+    )
 # the copies with the most events: their shapes and where they sit
 lines = {m.group(1): m.group(0) for m in re.finditer(r"%([\w.\-]+) = [^\n]*", hlo)}
 copies = collections.Counter()
@@ -80,9 +109,10 @@ for plane in jax.profiler.ProfileData.from_file(f).planes:
             if dtype.get(e.name, "").startswith("u32"):
                 u_ev += 1
 print(json.dumps({"u32_output_share_traced": round(u_ns / total, 3), "u32_events": u_ev}))
-from profile_lines import source_lines
+
 where = source_lines(hlo)
-ev_by_line = collections.Counter(); ns_by_line = collections.Counter()
+ev_by_line = collections.Counter()
+ns_by_line = collections.Counter()
 for plane in jax.profiler.ProfileData.from_file(f).planes:
     for line in plane.lines:
         for e in line.events:
@@ -91,9 +121,11 @@ for plane in jax.profiler.ProfileData.from_file(f).planes:
 for n, ns in own.items():
     if dtype.get(n, "").startswith("u32"):
         ns_by_line[where.get(n, "?")] += ns
-for l, c in ev_by_line.most_common(12):
-    print("u32 events", c, round(ns_by_line[l] / total, 3), l)
-noframe = collections.Counter({n: ns for n, ns in own.items() if where.get(n, "?").startswith("(no project") or n not in where})
+for source, c in ev_by_line.most_common(12):
+    print("u32 events", c, round(ns_by_line[source] / total, 3), source)
+noframe = collections.Counter(
+    {n: ns for n, ns in own.items() if where.get(n, "?").startswith("(no project") or n not in where}
+)
 evc = collections.Counter()
 for plane in jax.profiler.ProfileData.from_file(f).planes:
     for line in plane.lines:
