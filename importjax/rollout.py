@@ -182,7 +182,7 @@ def rollout_together(
 
     def step(loop, randoms):
         env_state, obs, prev_action, carries, alive = loop
-        (_, draws), action_noise, env_randoms = randoms
+        draws, action_noise, env_randoms = randoms
         task = jax.vmap(env.task)(env_state)
         carries, outs = act(carries, obs, prev_action, task, draws)
         # A sampled action carries no gradient: the loss is a score-function (REINFORCE/A2C) estimate, and
@@ -200,10 +200,13 @@ def rollout_together(
     # Every step's keys and randoms are drawn before the loop, in a few hashes of T steps' each: on the
     # CPU each threefry call inside the loop body is a loop of its own, costly at the paper's small
     # batches. They are the numbers each step would draw from its own key, bit for bit.
-    randoms = jax.vmap(step_randoms)(jax.random.split(key_steps, num_steps))
-    (env_state, obs, prev_action, carries, alive), records = jax.lax.scan(step, init, randoms)
+    (act_keys, draws), action_noise, env_randoms = jax.vmap(step_randoms)(
+        jax.random.split(key_steps, num_steps)
+    )
+    (env_state, obs, prev_action, carries, alive), records = jax.lax.scan(
+        step, init, (draws, action_noise, env_randoms)
+    )
     *per_env, outs = records
-    (act_keys, _), _, _ = randoms
     _, finals = act(carries, obs, prev_action, jax.vmap(env.task)(env_state), policy_randoms(key_final)[1])
     trajectories = []
     for i, (out, final, (a, b)) in enumerate(zip(outs, finals, rows, strict=True)):
