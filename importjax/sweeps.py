@@ -11,6 +11,7 @@ import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import jax
 import numpy as np
 
 from importjax.distributed import to_host
@@ -129,9 +130,13 @@ class Sweep:
         return states, records
 
     def load_state_tree(self, states: dict[str, RunState], records: dict[str, dict[str, Any]]) -> None:
-        """Checkpointed states and records; the budget stays the spec's (a run may be given a larger one)."""
+        """Checkpointed states and records; the budget stays the spec's (a run may be given a larger one),
+        placed as the restored leaves are, so the state's signature stays the one every chunk returns (a
+        leaf placed otherwise compiled each group's chunk a second time after a resume)."""
         for i, (name, run) in enumerate(self.group_runs):
-            run.state = states[f"{i}-{name}"].replace(env_step_budget=run.state.env_step_budget)
+            state = states[f"{i}-{name}"]
+            budget = jax.device_put(run.state.env_step_budget, state.env_step_budget.sharding)
+            run.state = state.replace(env_step_budget=budget)
             run.records = [EvalRecord(**{f: np.asarray(v) for f, v in records[f"{i}-{name}"].items()})]
             run.collect()
 

@@ -78,6 +78,20 @@ def test_progress_follows_the_slowest_run_and_rates_this_process_only(tmp_path):
     assert {initial for initial, _, _ in resumed} == {400}  # from the first chunk after the resume
 
 
+def test_a_resumed_sweep_compiles_each_groups_chunk_once(tmp_path):
+    spec = SweepSpec("bandit", TINY_ENV, ("import", "ucb"), 2, 800, TINY_GRID, 5, 10, 1)
+    config, out, compiled = {"command": "sweep", **spec.to_json()}, tmp_path / "run", []
+
+    def count(sweep, chunk, elapsed):
+        compiled.append([run._chunk._cache_size() for _, run in sweep.group_runs])
+
+    assert run_sweep(Sweep.create(spec), out, config, stop_after=1) is None
+    run_sweep(Sweep.create(spec), out, config, resume=True, progress=count)
+    # IMPORT's chunk compiled once, for the restored state and the states its chunks return alike; UCB's
+    # group was done before the stop and runs no chunk.
+    assert compiled == [[1, 0]] * 3
+
+
 def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path):
     full, stopped = tmp_path / "full", tmp_path / "stopped"
     run_cli("--total-env-steps", "2000", "--out", str(full))
