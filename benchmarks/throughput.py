@@ -94,13 +94,14 @@ def measure_preset(
 ) -> list[dict]:
     """Every learning method of the preset, each setting in turn as `reproduce` runs it: one chunk of
     every group to compile, then `chunks` timed chunks. Per method: its env steps over the time its
-    groups' chunks took (they may overlap in time: `concurrent_groups`); the whole: every env step
-    over the wall time of the timed chunks. `only` keeps a subset of the preset's learning methods."""
+    groups' chunks took (they may overlap in time: `concurrent_groups`); per setting and for the whole:
+    every env step over the wall time of the timed chunks. `only` keeps a subset of the preset's
+    learning methods."""
     preset = PRESETS[PAPER_SCENARIOS[scenario]]
     methods = [m for m in preset.methods if importjax.METHODS[m].learns and (only is None or m in only)]
     _, grid = preset.budget("quick")
     totals = {m: {"env_steps": 0, "busy_s": 0.0, "compile_s": 0.0} for m in methods}
-    wall, compile_wall = 0.0, 0.0
+    wall, compile_wall, setting_rows = 0.0, 0.0, []
     for setting in preset.settings:
         spec = importjax.SweepSpec(
             env=setting.env,
@@ -123,6 +124,17 @@ def measure_preset(
         timed_wall = time.perf_counter() - started
         wall += timed_wall
         compile_wall += first_wall - timed_wall / chunks
+        taken = sum(int(run.state.env_steps.sum()) - before[id(run)][0] for _, run in sweep.group_runs)
+        setting_rows.append(
+            {
+                "scenario": scenario,
+                "method": "all",
+                "setting": setting.name,
+                "env_steps": taken,
+                "wall_s": round(timed_wall, 2),
+                "env_steps_per_s": round(taken / timed_wall),
+            }
+        )
         for name, run in sweep.group_runs:
             steps, busy = before[id(run)]
             total = totals[name]
@@ -144,6 +156,7 @@ def measure_preset(
         for name, total in totals.items()
     ]
     steps = sum(r["env_steps"] for r in rows)
+    rows.extend(setting_rows)
     rows.append(
         {
             "scenario": scenario,
