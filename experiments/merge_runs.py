@@ -10,6 +10,11 @@ directory and budget.
 `--until S` compares the methods at a common budget: each run keeps its evaluations up to the first
 one at or past S env steps and the paper's selection is made again on them, so a run still going (its
 `partial/` results) can stand beside finished ones. A run that has not reached S is refused.
+
+`--pool` lets a method be in several DIRs, each with other configurations (e.g. one η per run): its
+configurations are pooled and the paper's selection (best mean over seeds of the best validation) is
+made again over all of them, as if one run had trained the whole grid. A configuration in two DIRs is
+refused.
 """
 
 import argparse
@@ -51,12 +56,15 @@ def until(directory: Path, part: dict, rows: list[dict], env_steps: int) -> tupl
     return SweepResult(part["env"], env_steps, part["num_seeds"], methods).summary(), rows
 
 
-def merge(directories: list[Path], env_steps: int | None = None) -> tuple[dict, list[dict], list[str]]:
-    """The merged summary, curve rows and one sources line per method; refuses mixed envs or a method
-    trained in two of the directories."""
+def merge(
+    directories: list[Path], env_steps: int | None = None, pool: bool = False
+) -> tuple[dict, list[dict], list[str]]:
+    """The merged summary, curve rows and one sources line per method and directory; refuses mixed
+    envs, and a method trained in two of the directories unless `pool`."""
     summary: dict | None = None
     rows: list[dict] = []
     sources: list[str] = []
+    pooled: set[str] = set()
     for directory in directories:
         part = json.loads((directory / "summary.json").read_text())
         part_rows = read_curves(directory / "curves.csv")
@@ -68,12 +76,31 @@ def merge(directories: list[Path], env_steps: int | None = None) -> tuple[dict, 
             raise SystemExit(f"merge_runs.py: error: {directory}: env {part['env']} is not {summary['env']}")
         for method, entry in part["methods"].items():
             if method in summary["methods"]:
-                raise SystemExit(f"merge_runs.py: error: {directory}: {method!r} is in two directories")
+                if not pool:
+                    raise SystemExit(f"merge_runs.py: error: {directory}: {method!r} is in two directories")
+                seen = {row["config"] for row in rows if row["method"] == method}
+                shared = seen & {row["config"] for row in part_rows if row["method"] == method}
+                if shared:
+                    raise SystemExit(
+                        f"merge_runs.py: error: {directory}: {method!r} configuration {sorted(shared)[0]} "
+                        "is in two directories"
+                    )
+                pooled.add(method)
+                diverged = summary["methods"][method]["diverged_configs"] + entry["diverged_configs"]
+                entry = {**entry, "diverged_configs": diverged}
             summary["methods"][method] = entry
             sources.append(f"| {method_label(method)} | `{directory}` | {part['total_env_steps']:,} |")
         summary["total_env_steps"] = max(summary["total_env_steps"], part["total_env_steps"])
         summary["num_seeds"] = max(summary["num_seeds"], part["num_seeds"])
         rows += part_rows
+    if pooled:
+        methods = {}
+        for method, entry in summary["methods"].items():
+            if method in pooled:
+                diverged = {config_label(config) for config in entry["diverged_configs"]}
+                methods[method] = method_result_from_rows(method, rows, summary["num_seeds"], diverged)
+        reselected = SweepResult(summary["env"], summary["total_env_steps"], summary["num_seeds"], methods)
+        summary["methods"].update(reselected.summary()["methods"])
     return summary, rows, sources
 
 
@@ -82,8 +109,11 @@ def main() -> None:
     parser.add_argument("out", type=Path)
     parser.add_argument("directories", type=Path, nargs="+")
     parser.add_argument("--until", type=int, metavar="ENV_STEPS", help="compare at this common budget")
+    parser.add_argument(
+        "--pool", action="store_true", help="select again over a method's configurations in all DIRs"
+    )
     args = parser.parse_args()
-    summary, rows, sources = merge(args.directories, args.until)
+    summary, rows, sources = merge(args.directories, args.until, args.pool)
     title = results_title(summary, rows)
     if args.until is not None:
         title += f", at {args.until:,} env steps per run"

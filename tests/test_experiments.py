@@ -241,3 +241,32 @@ def test_head_ablation_stops_term_a_at_the_policy_head(monkeypatch):
         norms["ablation"][history]["history_encoder"] > 0 and norms["ablation"][informed]["policy_head"] > 0
     )
     assert norms["ablation"][informed] == norms["import"][informed]  # π_μ's term is IMPORT's
+
+
+POOLED_LR_RUN = "experiments/results/table1-k10-mu0.9-lr1e-3-4e7"
+
+
+@pytest.mark.parametrize("order", [1, -1])
+def test_merge_runs_pool_selects_over_the_configurations_of_both_runs(order, tmp_path, monkeypatch, capsys):
+    """Table 1's K = 10 bandit at η = 3·10⁻³ (the preset's run) and at η = 10⁻³ (a sweep), pooled in
+    either order: each method is the run whose selected configuration validates better, with its cell."""
+    runs = [Path("experiments/results/table1-4e7/K_10__mu_max_0.9"), Path(POOLED_LR_RUN)][::order]
+    out = tmp_path / "pooled"
+    monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(out), *map(str, runs), "--pool"])
+    runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+    capsys.readouterr()
+    merged = json.loads((out / "summary.json").read_text())["methods"]
+    parts = [json.loads((run / "summary.json").read_text())["methods"] for run in runs]
+    learners = set(parts[0]) & set(parts[1])
+    assert learners == {"rnn", "ti", "import-b0", "import"}
+    for method in learners:
+        best = max(parts, key=lambda part: part[method]["val_return_best_mean"])[method]
+        assert merged[method]["best_config"] == best["best_config"]
+        for key in ("test_return_mean", "test_return_std", "val_return_best_mean"):
+            assert merged[method][key] == pytest.approx(best[key])
+    assert merged["ucb"] == parts[order == -1]["ucb"]  # in one run only: taken as it is
+    monkeypatch.setattr(
+        sys, "argv", ["merge_runs.py", str(tmp_path / "twice"), POOLED_LR_RUN, POOLED_LR_RUN, "--pool"]
+    )
+    with pytest.raises(SystemExit, match="'rnn' configuration .* is in two directories"):
+        runpy.run_path("experiments/merge_runs.py", run_name="__main__")
