@@ -336,13 +336,32 @@ def reproduce(
         tensorboard: also log per-method scalars to OUT/SETTING/tensorboard (needs the tensorboard extra).
     """
     group.join()
+    _reproduce(
+        preset, budget, seeds, eval_episodes, eval_every, out, resume, checkpoint_every, quiet, tensorboard
+    )
+
+
+def _reproduce(
+    preset: str,
+    budget: str,
+    seeds: int,
+    eval_episodes: int | None,
+    eval_every: int | None,
+    out: Path | None,
+    resume: bool,
+    checkpoint_every: int,
+    quiet: bool,
+    tensorboard: bool,
+    grid: dict[str, list[float]] | None = None,
+) -> None:
+    """`reproduce` once the process group is joined; `grid` (default: the budget's) is a resume's."""
     check_positive_int("--checkpoint-every", checkpoint_every)
     out = out or Path("runs") / f"{preset}-{budget}"
     started = time.perf_counter()
     driver = _driver(checkpoint_every, quiet, tensorboard)
     if eval_every is not None:
         check_positive_int("--eval-every", eval_every)
-    table = run_reproduction(preset, budget, seeds, eval_episodes, out, resume, driver, eval_every)
+    table = run_reproduction(preset, budget, seeds, eval_episodes, out, resume, driver, eval_every, grid)
     if primary():
         print(table)
         print(f"{preset} ({budget}) took {time.perf_counter() - started:.0f} s; results in {out}/")
@@ -373,9 +392,10 @@ def resume(
     extension = None if total_env_steps is None else extended_config(directory, total_env_steps)
     config = read_config(directory)
     if read_reproduction(directory) is not None:
-        reproduce(
+        _reproduce(
             config["preset"], config["budget"], config["seeds"], config["eval_episodes"],
             config.get("eval_every", 10), directory, True, checkpoint_every, quiet, tensorboard,
+            config.get("grid"),
         )  # fmt: skip
         return
     if extension is None and (directory / "summary.json").is_file():

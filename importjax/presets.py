@@ -22,6 +22,11 @@ PAPER_EVAL_EVERY = 10
 # learns faster than the sweep's default M = 32 (acrobot, ρ = 0.05, 4e5 steps: TI -268 vs -371, informed
 # -288 vs -368).
 QUICK_GRID = {"lr": [3e-3], "episodes_per_update": [4]}
+# Table 1's configuration takes η = 1e-3: at η = 3e-3 every recurrent π_H on the bandits turns
+# deterministic within 1e6 steps (IMPORT(β=0) then plays one arm: 21.77 and 23.32 at K = 5), and at the
+# paper's 4e7 steps validation chose η = 1e-3 over 3e-3 for every learner at K = 10 and 20, μ_max = 0.9
+# (IMPORT 61.53 against 59.40, and 34.63 against 18.28; REPRODUCTION.md).
+BANDIT_QUICK_GRID = {**QUICK_GRID, "lr": [1e-3]}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,11 +66,13 @@ class Preset:
         seeds: int = 3,
         eval_episodes: int | None = None,
         eval_every: int | None = PAPER_EVAL_EVERY,
+        grid: dict[str, list[float]] | None = None,
     ) -> SweepSpec:
         """The sweep of one setting at `budget`, evaluated every `eval_every` updates (the paper's 10;
         None: about 40 evaluations per run, as before this default) on `eval_episodes` validation and
-        test episodes (None: the preset's)."""
-        total_env_steps, grid = self.budget(budget)
+        test episodes (None: the preset's), over `grid` (None: the budget's)."""
+        total_env_steps, budget_grid = self.budget(budget)
+        grid = budget_grid if grid is None else grid
         return SweepSpec(
             env=setting.env,
             env_options=setting.options,
@@ -161,6 +168,7 @@ PRESETS = {
             paper_env_steps=40_000_000,
             quick_env_steps=300_000,
             grid=PAPER_GRID,
+            quick_grid=BANDIT_QUICK_GRID,
         ),
         Preset(
             "table2",

@@ -12,9 +12,11 @@ from importjax.distributed import primary
 from importjax.presets import PRESETS, Preset
 from importjax.report import table_markdown, write_atomic
 from importjax.runs import (
+    CONFIG_FILE,
     group_context,
     new_directory,
     prepare_directory,
+    read_config,
     read_summary,
     run_sweep,
     sweep_config,
@@ -49,20 +51,28 @@ def reproduce(
     resume: bool,
     run_setting: RunSetting | None = None,
     eval_every: int | None = None,
+    grid: dict[str, list[float]] | None = None,
 ) -> str:
     """Run every setting of `preset` not finished yet in `out`, then write and return its table.md.
 
     Every setting's spec is validated before anything runs. `run_setting` drives one setting's sweep
-    (default: `run_sweep` with checkpoints after every chunk).
+    (default: `run_sweep` with checkpoints after every chunk). `grid` (default: the budget's) is
+    recorded in config.json, so that a resume trains the grid the run began with.
     """
     spec = check_preset(preset, budget)
     eval_episodes = spec.eval_episodes if eval_episodes is None else eval_episodes
     eval_every = spec.eval_every if eval_every is None else eval_every
+    # A reproduction made before config.json recorded its grid resumes with its settings' grid.
+    legacy = resume and (Path(out) / CONFIG_FILE).is_file() and "grid" not in read_config(out)
+    if grid is None:
+        grid = (legacy and _settings_grid(Path(out), spec)) or spec.budget(budget)[1]
     config = {"command": "reproduce", "preset": preset, "budget": budget, "seeds": seeds}
     config["eval_episodes"] = eval_episodes
     config["eval_every"] = eval_every
+    if not legacy:
+        config["grid"] = grid
     config.update(group_context())
-    specs = {s.name: spec.spec(s, budget, seeds, eval_episodes, eval_every) for s in spec.settings}
+    specs = {s.name: spec.spec(s, budget, seeds, eval_episodes, eval_every, grid) for s in spec.settings}
     out = prepare_directory(out, config, resume)
     # Every setting planned (and its memory checked) before anything runs.
     sweeps = {s.name: Sweep.create(specs[s.name]) for s in spec.settings if not _finished(out, s.name)}
@@ -83,6 +93,15 @@ def reproduce(
             # and a whole table's worth of them exhausts the process's map count.
             jax.clear_caches()
         return render_reproduction(out, preset)
+
+
+def _settings_grid(out: Path, preset: Preset) -> dict[str, list[float]] | None:
+    """The grid in the config.json of the first of `preset`'s settings begun in `out`, if any."""
+    for setting in preset.settings:
+        path = out / slug(setting.name) / CONFIG_FILE
+        if path.is_file():
+            return read_config(path.parent).get("grid")
+    return None
 
 
 def _finished(out: Path, setting: str) -> bool:

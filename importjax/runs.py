@@ -200,8 +200,11 @@ def read_reproduction(directory: Path) -> dict[str, Any] | None:
         "seeds": lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
         "eval_episodes": lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
     }
+    checks["grid"] = lambda v: isinstance(v, dict) and all(isinstance(x, list) and x for x in v.values())
+    optional = {"grid": {}}  # older reproductions did not record their grid
     for key, ok in checks.items():
-        if key not in config or not ok(config[key]):
+        value = config.get(key, optional.get(key))
+        if value is None or not ok(value):
             raise RunDirectoryError(
                 f"{path}: inconsistent ({key}: {config.get(key)!r}); allowed: a config.json importjax wrote"
             )

@@ -1,6 +1,7 @@
 """The CLI end to end: run directory contents, exact resume, and refusal of bad input."""
 
 import csv
+import dataclasses
 import json
 import shutil
 
@@ -283,6 +284,38 @@ def test_report_and_plot_rerender(tmp_path, capsys):
     shutil.rmtree(out)
 
 
+def test_a_reproduction_resumes_with_the_grid_it_began_with(tmp_path, monkeypatch, capsys):
+    """config.json records the grid: a resume trains it after the preset's grid has changed, and a
+    reproduction made before the record resumes with the grid of its settings' config.json."""
+    grids = []
+
+    def begin_setting(sweep, directory, config, resume, title, hint):  # plans, records, trains nothing
+        grids.append(sweep.spec.to_json()["grid"])
+        directory.mkdir(exist_ok=True)
+        (directory / "config.json").write_text(json.dumps(config))
+
+    monkeypatch.setattr("importjax.cli._driver", lambda *args: begin_setting)
+    out = tmp_path / "maze"
+    main(["reproduce", "maze2d-a", "--budget", "3200", "--seeds", "1", "--out", str(out), "--quiet"])
+    began = json.loads((out / "config.json").read_text())["grid"]
+    assert began == PRESETS["maze2d-a"].budget("3200")[1] == grids[0]
+    changed = dataclasses.replace(PRESETS["maze2d-a"], quick_grid={"lr": [1e-4], "episodes_per_update": [4]})
+    monkeypatch.setitem(PRESETS, "maze2d-a", changed)
+    main(["resume", str(out), "--quiet"])
+    legacy = json.loads((out / "config.json").read_text())
+    del legacy["grid"]
+    (out / "config.json").write_text(json.dumps(legacy))
+    main(["resume", str(out), "--quiet"])
+    assert grids == [began] * 3
+    assert "grid" not in json.loads((out / "config.json").read_text())
+    (out / "config.json").write_text(json.dumps({**legacy, "grid": "lr=1e-3"}))
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_info:
+        main(["resume", str(out), "--quiet"])
+    assert exit_info.value.code == 2 and "inconsistent (grid: 'lr=1e-3')" in capsys.readouterr().err
+    assert grids == [began] * 3
+
+
 @pytest.mark.slow
 def test_reproduce_a_preset_end_to_end(tmp_path, capsys):
     out = tmp_path / "maze"
@@ -319,6 +352,7 @@ def test_the_paper_budget_plans_the_papers_table5_grid():
 
 def test_quick_budgets_use_the_papers_batch_size_and_the_mazes_a_small_entropy_bonus():
     assert PRESETS["table3"].budget("quick")[1] == {"lr": [3e-3], "episodes_per_update": [4]}
+    assert PRESETS["table1"].budget("40000000")[1] == {"lr": [1e-3], "episodes_per_update": [4]}
     assert PRESETS["maze2d-b"].budget("50000") == (
         50000,
         {**PRESETS["table3"].budget("quick")[1], "entropy_coef": [1e-3]},
