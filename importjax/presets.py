@@ -25,7 +25,7 @@ QUICK_GRID = {"lr": [3e-3], "episodes_per_update": [4]}
 # Table 1's configuration takes η = 1e-3: at η = 3e-3 every recurrent π_H on the bandits turns
 # deterministic within 1e6 steps (IMPORT(β=0) then plays one arm: 21.77 and 23.32 at K = 5), and at the
 # paper's 4e7 steps validation chose η = 1e-3 over 3e-3 for every learner at K = 10 and 20, μ_max = 0.9
-# (IMPORT 61.53 against 59.40, and 34.63 against 18.28; REPRODUCTION.md).
+# (IMPORT 61.53 against 59.40, and 34.63 against 18.28) and at K = 5, μ_max = 0.5 (REPRODUCTION.md).
 BANDIT_QUICK_GRID = {**QUICK_GRID, "lr": [1e-3]}
 
 
