@@ -25,11 +25,11 @@ import jax
 import jax.numpy as jnp
 
 from envs_jax.core import TEST
-from importjax.config import HParams
-from importjax.methods import METHODS
-from importjax.problems import make_problem
-from importjax.rollout import evaluation_rollout, rollout
-from importjax.train import Trainer
+from importjax.systems.config import HParams
+from importjax.systems.methods import METHODS
+from importjax.systems.problems import make_problem
+from importjax.systems.rollout import evaluation_rollout, rollout
+from importjax.systems.train import Trainer
 
 EPISODES = 100
 

@@ -8,7 +8,7 @@
 2. Every decimal number in a table row of REPRODUCTION.md (the claims table included) must be one of
    the numbers of the committed results (means and stds of summary.json at the precision printed,
    every number of a table.md or outcomes*.md, the lowest and highest return of each curves.csv) or
-   of the paper (`importjax.presets`).
+   of the paper (`importjax.paper.presets`).
 Prints what it checked; exits 1 listing every difference. Check 2 is by value, not by source: a wrong
 number that happens to equal another committed number passes it.
 """
@@ -21,7 +21,7 @@ import re
 import sys
 from pathlib import Path
 
-from importjax.presets import PRESETS
+from importjax.paper.presets import PRESETS
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results"

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import jax
 
-from importjax.cli import main
-from importjax.methods import METHODS
-from importjax.methods.import_ import Import
+from importjax.cli.main import main
+from importjax.systems.methods import METHODS
+from importjax.systems.methods.import_ import Import
 
 
 class ImportHeadFromInformed(Import):

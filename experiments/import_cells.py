@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from importjax.report import best_curves, read_curves
-from importjax.results import config_label
+from importjax.io.report import best_curves, read_curves
+from importjax.sweeps.results import config_label
 
 
 def seeds_at_best(rows: list[dict], method: str, label: str, digits: int) -> str:

@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 from maze_outcomes import outcomes
 
-from importjax.cli import enable_compilation_cache
-from importjax.results import config_label
-from importjax.runs import CHECKPOINTS, read_spec, restore_partial
-from importjax.sweeps import Sweep
+from importjax.cli.main import enable_compilation_cache
+from importjax.sweeps.results import config_label
+from importjax.io.directory import CHECKPOINTS, read_spec, restore_partial
+from importjax.sweeps.sweep import Sweep
 
 FIELDS = (
     "method",

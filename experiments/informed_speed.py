@@ -17,9 +17,9 @@ import csv
 from collections import defaultdict
 from pathlib import Path
 
-from importjax.results import config_label, parse_config_label
-from importjax.runs import read_spec
-from importjax.sweeps import Sweep
+from importjax.sweeps.results import config_label, parse_config_label
+from importjax.io.directory import read_spec
+from importjax.sweeps.sweep import Sweep
 
 SHOWN = ("entropy_coef", "lr", "episodes_per_update", "informed_fraction", "beta")
 

@@ -38,7 +38,7 @@ from flax import linen as nn
 
 import envs_jax
 from envs_jax.maze2d import GOAL_1, GOAL_2, HALF_WIDTH, HEADING_STEPS, MazeState
-from importjax.networks import PixelEncoder
+from importjax.networks.modules import PixelEncoder
 
 SIDE = 2 * HALF_WIDTH + 1
 ACTIONS = (0, 1, 2)  # forward, turn left, turn right: the tie-break order

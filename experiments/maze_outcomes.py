@@ -24,10 +24,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs_jax.core import TEST
-from importjax.report import method_label, write_atomic
-from importjax.rollout import rollout
-from importjax.runs import read_spec, restore_partial
-from importjax.sweeps import Sweep
+from importjax.io.report import method_label, write_atomic
+from importjax.systems.rollout import rollout
+from importjax.io.directory import read_spec, restore_partial
+from importjax.sweeps.sweep import Sweep
 
 
 def outcomes(run, episodes: int, informed: bool = False) -> np.ndarray:

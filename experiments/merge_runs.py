@@ -21,7 +21,7 @@ import argparse
 import json
 from pathlib import Path
 
-from importjax.report import (
+from importjax.io.report import (
     curves_csv,
     method_label,
     plot_curves,
@@ -31,7 +31,7 @@ from importjax.report import (
     write_atomic,
     write_json,
 )
-from importjax.results import SweepResult, config_label, method_result_from_rows
+from importjax.sweeps.results import SweepResult, config_label, method_result_from_rows
 
 
 def until(directory: Path, part: dict, rows: list[dict], env_steps: int) -> tuple[dict, list[dict]]:

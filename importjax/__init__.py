@@ -1,24 +1,31 @@
 """importjax: IMPORT and its baselines, trained end to end in JAX on dynamic environments.
 
-Importing it changes no jax setting (the CLI applies `execution.configure_cpu_runtime`) and starts no
-JAX backend: the names below load on first use, so a process can still join a `jax.distributed` group
-after `import importjax` (gymnax's import starts the backend).
+Importing it changes no jax setting (the CLI applies `sweeps.backend.configure_cpu_runtime`) and starts
+no JAX backend: the names below load on first use, so a process can still join a `jax.distributed`
+group after `import importjax` (gymnax's import starts the backend).
 """
 
 import importlib
+from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
+try:
+    __version__ = version("importjax")
+except PackageNotFoundError:  # a source tree that was not installed
+    __version__ = "0+unknown"
+
 _EXPORTS = {
-    "HParams": "importjax.config",
-    "Shape": "importjax.config",
-    "METHODS": "importjax.methods",
-    "SweepError": "importjax.spec",
-    "SweepSpec": "importjax.spec",
-    "Sweep": "importjax.sweeps",
-    "SweepResult": "importjax.sweeps",
-    "sweep": "importjax.sweeps",
+    "HParams": "importjax.systems.config",
+    "Shape": "importjax.systems.config",
+    "METHODS": "importjax.systems.methods",
+    "SweepError": "importjax.sweeps.spec",
+    "SweepSpec": "importjax.sweeps.spec",
+    "Sweep": "importjax.sweeps.sweep",
+    "SweepResult": "importjax.sweeps.results",
+    "sweep": "importjax.sweeps.sweep",
+    "RunDirectory": "importjax.io.directory",
 }
-__all__ = sorted(_EXPORTS)
+__all__ = ["__version__", *sorted(_EXPORTS)]
 
 
 def __getattr__(name: str) -> Any:

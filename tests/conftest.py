@@ -16,7 +16,7 @@ os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {TEST_XLA_FLAGS}".
 
 import jax  # noqa: E402
 
-from importjax.execution import configure_cpu_runtime  # noqa: E402
+from importjax.sweeps.backend import configure_cpu_runtime  # noqa: E402
 
 configure_cpu_runtime()  # as the CLI runs programs
 for name, value in CACHE.items():  # also where something imported jax before the environment was set

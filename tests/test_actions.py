@@ -8,9 +8,9 @@ import pytest
 from gymnax.environments import spaces
 
 import envs_jax
-from importjax.actions import Categorical, Gaussian, action_head
-from importjax.methods import METHODS
-from importjax.problems import make_problem
+from importjax.networks.actions import Categorical, Gaussian, action_head
+from importjax.systems.methods import METHODS
+from importjax.systems.problems import make_problem
 
 
 def test_the_head_follows_the_action_space():

@@ -1,20 +1,23 @@
 """The CLI end to end: run directory contents, exact resume, and refusal of bad input."""
 
-import csv
 import dataclasses
 import json
 import shutil
+from pathlib import Path
 
 import jax
 import matplotlib.image
+import numpy as np
 import orbax.checkpoint as ocp
 import pytest
 
-from importjax.cli import Progress, enable_compilation_cache, main
-from importjax.presets import PRESETS
-from importjax.runs import run_sweep
-from importjax.spec import SweepSpec
-from importjax.sweeps import Sweep
+from importjax.cli.main import enable_compilation_cache, main
+from importjax.cli.monitor import ProgressBar
+from importjax.io.curves import read_curves
+from importjax.io.runner import RunOptions, run_sweep
+from importjax.paper.presets import PRESETS
+from importjax.sweeps.spec import SweepSpec
+from importjax.sweeps.sweep import Sweep
 
 from tiny import SUMMARY_METHOD_KEYS, TINY_ENV, TINY_GRID, tiny_cli_args
 
@@ -32,7 +35,7 @@ def test_sweep_writes_every_file_of_the_run_directory(tmp_path, capsys):
     assert list((out / "tensorboard").glob("events.out.tfevents.*"))
     assert {p.name for p in out.iterdir()} >= {
         "config.json",
-        "curves.csv",
+        "curves.npz",
         "summary.json",
         "table.md",
         "curves.png",
@@ -43,10 +46,10 @@ def test_sweep_writes_every_file_of_the_run_directory(tmp_path, capsys):
     assert set(summary["methods"]) == {"import", "ucb"}
     for entry in summary["methods"].values():
         assert set(entry) == SUMMARY_METHOD_KEYS
-    with open(out / "curves.csv") as f:
-        rows = list(csv.DictReader(f))
-    assert list(rows[0]) == ["method", "config", "seed", "env_steps", "val_return", "test_return"]
-    assert {r["method"] for r in rows} == {"import", "ucb"}
+    curves = read_curves(out / "curves.npz")
+    assert list(curves) == ["import", "ucb"]
+    assert curves["import"].val_return.shape == (1, 2, 4)  # one configuration, 2 seeds, 4 evaluations
+    assert curves["import"].valid.all() and curves["import"].env_steps[0, 0, -1] == 800
     image = matplotlib.image.imread(out / "curves.png")
     assert image.ndim == 3 and image.shape[0] > 100
     manager = ocp.CheckpointManager((out / "checkpoints").absolute())
@@ -68,12 +71,17 @@ def test_progress_follows_the_slowest_run_and_rates_this_process_only(tmp_path):
 
         return progress
 
-    assert (
-        run_sweep(Sweep.create(spec), out, config, progress=record(Progress(800, "")), stop_after=1) is None
-    )
+    first = RunOptions(progress=record(ProgressBar(800, "")), stop_after=1)
+    assert run_sweep(Sweep.create(spec), out, config, options=first) is None
     ((first_initial, first_n, first_import),) = seen
     assert first_initial == first_n == first_import == 200  # one chunk: 5 updates of 4 episodes of 10 steps
-    run_sweep(Sweep.create(spec), out, config, resume=True, progress=record(Progress(800, "")))
+    run_sweep(
+        Sweep.create(spec),
+        out,
+        config,
+        resume=True,
+        options=RunOptions(progress=record(ProgressBar(800, ""))),
+    )
     resumed = seen[1:]
     assert [n for _, n, _ in resumed] == [400, 600, 800] == [steps for _, _, steps in resumed]
     assert {initial for initial, _, _ in resumed} == {400}  # from the first chunk after the resume
@@ -81,16 +89,24 @@ def test_progress_follows_the_slowest_run_and_rates_this_process_only(tmp_path):
 
 def test_a_resumed_sweep_compiles_each_groups_chunk_once(tmp_path):
     spec = SweepSpec("bandit", TINY_ENV, ("import", "ucb"), 2, 800, TINY_GRID, 5, 10, 1)
-    config, out, compiled = {"command": "sweep", **spec.to_json()}, tmp_path / "run", []
+    config, out, traced, seen = {"command": "sweep", **spec.to_json()}, tmp_path / "run", [], []
+
+    def listen(event, duration, **_):
+        if event == "/jax/core/compile/jaxpr_trace_duration":
+            traced.append(event)
 
     def count(sweep, chunk, elapsed):
-        compiled.append([run._chunk._cache_size() for _, run in sweep.group_runs])
+        seen.append(len(traced))
 
-    assert run_sweep(Sweep.create(spec), out, config, stop_after=1) is None
-    run_sweep(Sweep.create(spec), out, config, resume=True, progress=count)
-    # IMPORT's chunk compiled once, for the restored state and the states its chunks return alike; UCB's
-    # group was done before the stop and runs no chunk.
-    assert compiled == [[1, 0]] * 3
+    assert run_sweep(Sweep.create(spec), out, config, options=RunOptions(stop_after=1)) is None
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        run_sweep(Sweep.create(spec), out, config, resume=True, options=RunOptions(progress=count))
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    # IMPORT's chunk is traced for the restored state and serves the states its chunks return alike:
+    # the chunks after the first trace nothing new.
+    assert len(seen) == 3 and seen[0] > 0 and seen[0] == seen[1] == seen[2]
 
 
 def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path):
@@ -99,20 +115,20 @@ def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path):
     config = json.loads((full / "config.json").read_text())
     spec = SweepSpec.from_json(config)
     assert spec == SweepSpec("bandit", TINY_ENV, ("import", "ucb"), 2, 2000, TINY_GRID, 5, 10, 2)
-    assert run_sweep(Sweep.create(spec), stopped, config, stop_after=1) is None
+    assert run_sweep(Sweep.create(spec), stopped, config, options=RunOptions(stop_after=1)) is None
     assert not (stopped / "summary.json").exists()
     main(["report", str(stopped)])  # the results so far go to partial/, the run stays resumable
     assert not (stopped / "summary.json").exists()
-    with open(stopped / "partial" / "curves.csv") as f:
-        partial_rows = list(csv.DictReader(f))
-    with open(full / "curves.csv") as f:
-        full_rows = list(csv.DictReader(f))
-    assert partial_rows and len(partial_rows) < len(full_rows)
-    assert all(row in full_rows for row in partial_rows)
+    partial, whole = read_curves(stopped / "partial" / "curves.npz"), read_curves(full / "curves.npz")
+    assert partial["import"].valid.shape[-1] < whole["import"].valid.shape[-1]
+    for method, result in partial.items():
+        made = result.valid.shape[-1]
+        for field in ("env_steps", "val_return", "test_return"):
+            np.testing.assert_array_equal(getattr(result, field), getattr(whole[method], field)[..., :made])
     assert "unfinished" in (stopped / "partial" / "table.md").read_text()
     run_cli("--total-env-steps", "2000", "--out", str(stopped), "--resume")
-    for name in ("summary.json", "curves.csv", "table.md"):
-        assert (full / name).read_text() == (stopped / name).read_text()
+    for name in ("summary.json", "curves.npz", "table.md"):
+        assert (full / name).read_bytes() == (stopped / name).read_bytes()
 
 
 def test_a_larger_budget_continues_a_finished_run_as_a_run_made_with_it(tmp_path, capsys, monkeypatch):
@@ -140,11 +156,11 @@ def test_a_larger_budget_continues_a_finished_run_as_a_run_made_with_it(tmp_path
     monkeypatch.delenv("IMPORTJAX_STALL_SECONDS")
     main(["resume", str(extended), "--quiet", "--total-env-steps", "2000"])
     assert "note" not in capsys.readouterr().err  # the old budget ended at an evaluation
-    for name in ("summary.json", "curves.csv", "table.md"):
-        assert (direct / name).read_text() == (extended / name).read_text()
+    for name in ("summary.json", "curves.npz", "table.md"):
+        assert (direct / name).read_bytes() == (extended / name).read_bytes()
     run_cli("--total-env-steps", "2000", "--out", str(extended), "--resume")  # the sweep's own options
-    for name in ("summary.json", "curves.csv", "table.md"):
-        assert (direct / name).read_text() == (extended / name).read_text()
+    for name in ("summary.json", "curves.npz", "table.md"):
+        assert (direct / name).read_bytes() == (extended / name).read_bytes()
     assert (extended / "budget-600" / "summary.json").read_text() == before
     config = json.loads((extended / "config.json").read_text())
     assert config["total_env_steps"] == 2000 and config["extended_from"] == [600]
@@ -166,7 +182,7 @@ def test_a_larger_budget_is_refused_for_a_reproduction_and_without_a_fixed_eval_
     reproduction = tmp_path / "reproduction"
     reproduction.mkdir()
     document = {"command": "reproduce", "preset": "table2", "budget": "quick", "seeds": 3}
-    document["eval_episodes"] = 100
+    document.update(eval_episodes=100, eval_every=10, grid=PRESETS["table2"].budget("quick")[1])
     (reproduction / "config.json").write_text(json.dumps(document))
     auto = tmp_path / "auto"
     main(["sweep", "--methods", "import", *[a for a in TINY if a not in ("--eval-every", "5")],
@@ -285,16 +301,16 @@ def test_report_and_plot_rerender(tmp_path, capsys):
 
 
 def test_a_reproduction_resumes_with_the_grid_it_began_with(tmp_path, monkeypatch, capsys):
-    """config.json records the grid: a resume trains it after the preset's grid has changed, and a
-    reproduction made before the record resumes with the grid of its settings' config.json."""
+    """config.json records the grid: a resume trains it after the preset's grid has changed; a config.json
+    without a well-formed grid is refused in one line."""
     grids = []
 
-    def begin_setting(sweep, directory, config, resume, title, hint):  # plans, records, trains nothing
+    def begin_setting(sweep, directory, config, resume, flags, title, hint):  # plans, records, trains nothing
         grids.append(sweep.spec.to_json()["grid"])
         directory.mkdir(exist_ok=True)
         (directory / "config.json").write_text(json.dumps(config))
 
-    monkeypatch.setattr("importjax.cli._driver", lambda *args: begin_setting)
+    monkeypatch.setattr("importjax.cli.main._run", begin_setting)
     out = tmp_path / "maze"
     main(["reproduce", "maze2d-a", "--budget", "3200", "--seeds", "1", "--out", str(out), "--quiet"])
     began = json.loads((out / "config.json").read_text())["grid"]
@@ -302,18 +318,36 @@ def test_a_reproduction_resumes_with_the_grid_it_began_with(tmp_path, monkeypatc
     changed = dataclasses.replace(PRESETS["maze2d-a"], quick_grid={"lr": [1e-4], "episodes_per_update": [4]})
     monkeypatch.setitem(PRESETS, "maze2d-a", changed)
     main(["resume", str(out), "--quiet"])
-    legacy = json.loads((out / "config.json").read_text())
-    del legacy["grid"]
-    (out / "config.json").write_text(json.dumps(legacy))
-    main(["resume", str(out), "--quiet"])
-    assert grids == [began] * 3
-    assert "grid" not in json.loads((out / "config.json").read_text())
-    (out / "config.json").write_text(json.dumps({**legacy, "grid": "lr=1e-3"}))
-    capsys.readouterr()
-    with pytest.raises(SystemExit) as exit_info:
-        main(["resume", str(out), "--quiet"])
-    assert exit_info.value.code == 2 and "inconsistent (grid: 'lr=1e-3')" in capsys.readouterr().err
-    assert grids == [began] * 3
+    assert grids == [began] * 2
+    config = json.loads((out / "config.json").read_text())
+    for grid in (None, "lr=1e-3"):
+        (out / "config.json").write_text(json.dumps({**config, "grid": grid}))
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as exit_info:
+            main(["resume", str(out), "--quiet"])
+        assert exit_info.value.code == 2 and f"inconsistent (grid: {grid!r})" in capsys.readouterr().err
+    assert grids == [began] * 2
+
+
+def test_resume_report_and_plot_read_config_json_once(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    run_cli("--total-env-steps", "800", "--out", str(out))
+    read, real = [], Path.read_text
+
+    def counting(path, *args, **kwargs):
+        if path.name == "config.json":
+            read.append(path)
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "read_text", counting)
+    for command in (
+        ["report", str(out)],
+        ["plot", str(out)],
+        ["resume", str(out), "--quiet", "--total-env-steps", "1600"],
+    ):
+        read.clear()
+        main(command)
+        assert read == [out / "config.json"], command
 
 
 @pytest.mark.slow

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from importjax.distributed import ProcessGroup, ProcessGroupError
+from importjax.cli.group import group_from_argv
+from importjax.sweeps.distributed import ProcessGroup, ProcessGroupError
 
 from tiny import TINY_ENV, TINY_GRID
 
@@ -27,7 +28,7 @@ SWEEP = [
     *("--eval-every", "5", "--eval-episodes", "10", "--evals-per-chunk", "1", "--quiet"),
 ]
 ENV = {**os.environ, "IMPORTJAX_STALL_SECONDS": "120", "IMPORTJAX_PEER_SECONDS": "10"}  # conftest's cache
-COMMAND = [sys.executable, "-m", "importjax.entry"]
+COMMAND = [sys.executable, "-m", "importjax.cli.entry"]
 
 
 def free_port() -> int:
@@ -83,7 +84,7 @@ def run_one(args: list[str]) -> subprocess.CompletedProcess:
 
 
 def same_results(a: Path, b: Path) -> bool:
-    return all((a / name).read_bytes() == (b / name).read_bytes() for name in ("summary.json", "curves.csv"))
+    return all((a / name).read_bytes() == (b / name).read_bytes() for name in ("summary.json", "curves.npz"))
 
 
 @pytest.mark.slow  # five processes, 2-4 minutes; the default suite runs a group in the test below
@@ -156,22 +157,22 @@ def test_a_group_without_out_writes_one_directory_named_by_process_0(tmp_path):
 )  # fmt: skip
 def test_bad_group_options_are_refused_in_one_line(argv, environ, message):
     with pytest.raises(ProcessGroupError) as refusal:
-        ProcessGroup.from_argv(argv, environ)
+        group_from_argv(argv, environ)
     assert str(refusal.value).startswith(message) and "\n" not in str(refusal.value)
 
 
 def test_group_options_from_flags_or_variables():
     environ = {"JAX_COORDINATOR_ADDRESS": "h0:1234", "JAX_NUM_PROCESSES": "4", "JAX_PROCESS_ID": "3"}
-    assert ProcessGroup.from_argv(["sweep"], environ) == ProcessGroup("h0:1234", 4, 3)
+    assert group_from_argv(["sweep"], environ) == ProcessGroup("h0:1234", 4, 3)
     flags = ["sweep", "--process-id=1", "--num-processes", "2", "--coordinator-address", "h1:99"]
-    assert ProcessGroup.from_argv(flags, environ) == ProcessGroup("h1:99", 2, 1)
-    assert ProcessGroup.from_argv(["sweep", "--seeds", "3"], {}) is None
+    assert group_from_argv(flags, environ) == ProcessGroup("h1:99", 2, 1)
+    assert group_from_argv(["sweep", "--seeds", "3"], {}) is None
     assert (
-        ProcessGroup.from_argv(["report", "--num-processes", "2"], environ) is None
+        group_from_argv(["report", "--num-processes", "2"], environ) is None
     )  # not a training command
-    assert ProcessGroup.from_argv(["sweep", "--help", "--num-processes", "2"], {}) is None
-    assert ProcessGroup.from_argv(["sweep", "--distributed"], {}) == ProcessGroup()  # jax detects the group
-    partial = ProcessGroup.from_argv(["sweep", "--distributed"], {"JAX_COORDINATOR_ADDRESS": "h0:1"})
+    assert group_from_argv(["sweep", "--help", "--num-processes", "2"], {}) is None
+    assert group_from_argv(["sweep", "--distributed"], {}) == ProcessGroup()  # jax detects the group
+    partial = group_from_argv(["sweep", "--distributed"], {"JAX_COORDINATOR_ADDRESS": "h0:1"})
     assert partial == ProcessGroup("h0:1")  # jax's detection supplies the rest
 
 

@@ -12,10 +12,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from importjax.cli import main
-from importjax.config import HParams, Shape
-from importjax.methods import METHODS
-from importjax.problems import make_problem
+from importjax.cli.main import main
+from importjax.systems.config import HParams, Shape
+from importjax.systems.methods import METHODS
+from importjax.systems.problems import make_problem
 
 
 def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys):
@@ -219,7 +219,7 @@ def test_informed_curve_reads_every_copy_and_the_latest_as_maze_outcomes(tmp_pat
 
 def test_head_ablation_stops_term_a_at_the_policy_head(monkeypatch):
     with monkeypatch.context():  # the registration is undone after the test
-        monkeypatch.setattr("importjax.methods.METHODS", dict(METHODS))
+        monkeypatch.setattr("importjax.systems.methods.METHODS", dict(METHODS))
         cls = runpy.run_path("experiments/head_ablation.py")["ImportHeadFromInformed"]
     shape = Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4, informed_fraction=0.5)
     problem = make_problem("maze2d", {"max_steps_in_episode": 10})

@@ -15,13 +15,13 @@ import envs_jax
 import importjax
 from envs_jax.bandit import BanditParams
 from envs_jax.domains import Domain, DomainError
-from importjax.cli import main
-from importjax.config import GRID_DOMAINS, GRID_KEYS, Shape
-from importjax.spec import FIELD_DOMAINS
+from importjax.cli.main import main
+from importjax.sweeps.spec import FIELD_DOMAINS
+from importjax.systems.config import GRID_DOMAINS, GRID_KEYS, Shape
 
 from tiny import TINY_ENV, TINY_GRID
 
-RESULT_FILES = {"config.json", "summary.json", "curves.csv", "table.md", "curves.png"}
+RESULT_FILES = {"config.json", "summary.json", "curves.npz", "table.md", "curves.png"}
 WORD = string.ascii_lowercase + "_"
 OPTION_NAMES = sorted({name for family in envs_jax.FAMILIES.values() for name in family.option_domains})
 CLI_FIELDS = [*FIELD_DOMAINS, "algorithm", "env", "methods", "checkpoint_every"]  # the flags fuzzed

@@ -7,9 +7,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from importjax.config import HParams, Shape
-from importjax.methods import METHODS
-from importjax.problems import make_problem
+from importjax.systems.config import HParams, Shape
+from importjax.systems.methods import METHODS
+from importjax.systems.problems import make_problem
 
 SHAPE = Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4, informed_fraction=0.5)
 
@@ -157,7 +157,7 @@ def test_fused_gru_is_flax_gru_cell():
     """The two-product GRU computes flax's GRUCell (six products) given the same weights."""
     import flax.linen as nn
 
-    from importjax.networks import GRU
+    from importjax.networks.modules import GRU
 
     hidden, inputs = (
         jax.random.normal(jax.random.PRNGKey(0), (5, 6)),
@@ -186,7 +186,7 @@ def test_gamma_sampler_is_exact(retry_proposals, retry_share):
     the while loop gathers 16 of the ~2,500 rejected elements, so it runs a few hundred rounds."""
     import scipy.stats
 
-    from importjax.networks import log_gamma_sample
+    from importjax.networks.sampling import log_gamma_sample
 
     for concentration in (0.05, 0.3, 1.0, 3.0, 30.0):
         log_samples = log_gamma_sample(
@@ -200,7 +200,7 @@ def test_gamma_sampler_keeps_the_shape_and_each_elements_concentration():
     """Elements of different α in one call (as the Beta's two Gammas are) each follow their own α."""
     import scipy.stats
 
-    from importjax.networks import log_gamma_sample
+    from importjax.networks.sampling import log_gamma_sample
 
     concentration = jnp.broadcast_to(jnp.array([[0.2], [5.0]]), (2, 40_000))
     samples = np.exp(np.asarray(log_gamma_sample(jax.random.PRNGKey(1), concentration), np.float64))
@@ -212,7 +212,7 @@ def test_gamma_sampler_keeps_the_shape_and_each_elements_concentration():
 def test_beta_belief_samples_the_beta_distribution():
     import scipy.stats
 
-    from importjax.networks import Beta
+    from importjax.networks.sampling import Beta
 
     a, b = jnp.array([0.5, 2.0, 8.0]), jnp.array([3.0, 2.0, 1.5])
     samples = np.asarray(Beta(a, b).sample(seed=jax.random.PRNGKey(0), sample_shape=100_000), np.float64)

@@ -18,13 +18,14 @@ import pytest
 import envs_jax
 import importjax
 from envs_jax.domains import DomainError, choice, integer, real
-from importjax import resources
-from importjax.cli import main
-from importjax.config import GRID_DOMAINS, GRID_KEYS
-from importjax.execution import ExecutionPolicy, GroupRun, parse_compiler_option
-from importjax.runs import new_directory, run_sweep, writer_lock
-from importjax.spec import SweepSpec
-from importjax.sweeps import Sweep
+from importjax.cli.main import main
+from importjax.io.directory import new_directory, writer_lock
+from importjax.io.runner import RunOptions, run_sweep
+from importjax.paper.reproduction import Reproduction, reproduce
+from importjax.sweeps import resources
+from importjax.sweeps.spec import SweepSpec
+from importjax.sweeps.sweep import Sweep
+from importjax.systems.config import GRID_DOMAINS, GRID_KEYS
 
 from tiny import TINY_ENV, TINY_GRID, tiny_cli_args
 
@@ -109,14 +110,26 @@ def cli_args(arguments: dict) -> list[str]:
 
 
 @pytest.mark.parametrize(("arguments", "field"), REFUSED)
-def test_the_api_and_the_cli_refuse_the_same_input_with_the_same_line(
-    tmp_path, capsys, monkeypatch, arguments, field
-):
-    def compiled(*args, **kwargs):
-        raise AssertionError("refused only after a group started to compile")
+def test_the_api_and_the_cli_refuse_the_same_input_with_the_same_line(tmp_path, capsys, arguments, field):
+    compiled = []
 
-    for name in ("start", "lower", "step"):  # a refusal comes before any group initialises or compiles
-        monkeypatch.setattr(GroupRun, name, compiled)
+    def listen(event, duration, fun_name=None, **_):
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiled.append(fun_name)
+
+    # A refusal comes before any group initialises (`init`) or runs a chunk (`run`): no program of
+    # theirs is compiled (the persistent cache is off, so that a compile is never a cache hit instead).
+    jax.config.update("jax_enable_compilation_cache", False)
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        refused_alike(tmp_path, capsys, arguments, field)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+        jax.config.update("jax_enable_compilation_cache", True)
+    assert not {"init", "run"} & set(compiled)
+
+
+def refused_alike(tmp_path, capsys, arguments, field):
     api = {"env": "bandit", "methods": ("import",), "env_options": TINY_ENV, "total_env_steps": 40}
     api.update(arguments)
     api["grid"] = {**TINY_GRID, **arguments.get("grid", {})}
@@ -157,37 +170,35 @@ def test_memory_estimate_bounds_xla_analysis_and_refuses_beyond_the_limit():
     jax.clear_caches()
 
 
-def failing_step(fail_on_call: int, and_after: bool = False):
-    """A GroupRun.step that raises on its `fail_on_call`-th call (counted over every group), and on
-    every later one if `and_after` (so that no concurrent group compiles and runs a chunk first)."""
-    calls = {"n": 0}
-    real_step = GroupRun.step
+def fail_after(chunks: int):
+    """A progress callback that raises once `chunks` chunks are done: a fault in the middle of a run."""
 
-    def step(self):
-        calls["n"] += 1
-        if calls["n"] == fail_on_call or (and_after and calls["n"] > fail_on_call):
+    def progress(sweep, chunk, elapsed):
+        if chunk >= chunks:
             raise RuntimeError("injected failure")
-        return real_step(self)
 
-    return step
+    return progress
 
 
-def test_a_failure_before_the_first_checkpoint_leaves_nothing(tmp_path, monkeypatch):
-    monkeypatch.setattr(GroupRun, "step", failing_step(1))
+def tiny_sweep(total_env_steps: int) -> tuple[Sweep, dict]:
+    spec = SweepSpec("bandit", TINY_ENV, ("import",), 2, total_env_steps, TINY_GRID, 5, 10, 1)
+    return Sweep.create(spec), {"command": "sweep", **spec.to_json()}
+
+
+def test_a_failure_before_the_first_checkpoint_leaves_nothing(tmp_path):
     out = tmp_path / "deep" / "run"
+    options = RunOptions(checkpoint_every=2, progress=fail_after(1))  # fails after chunk 1, unsaved
     with pytest.raises(RuntimeError, match="injected"):
-        main(["sweep", "--methods", "import", *TINY, "--total-env-steps", "400", "--out", str(out)])
+        run_sweep(*tiny_sweep(400), out, options=options)
     assert not list(tmp_path.iterdir())
 
 
-def test_a_failure_later_leaves_a_run_that_resume_finishes(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(GroupRun, "step", failing_step(3))
+def test_a_failure_later_leaves_a_run_that_resume_finishes(tmp_path, capsys):
     out = tmp_path / "run"
     with pytest.raises(RuntimeError, match="injected"):
-        main(["sweep", "--methods", "import", *TINY, "--total-env-steps", "800", "--out", str(out)])
+        run_sweep(*tiny_sweep(800), out, options=RunOptions(progress=fail_after(2)))
     assert f"continue with: importjax resume {out}" in capsys.readouterr().err
     assert (out / "config.json").is_file() and not (out / "summary.json").exists()
-    monkeypatch.undo()
     main(["resume", str(out), "--quiet"])
     assert json.loads((out / "summary.json").read_text())["total_env_steps"] == 800
 
@@ -196,7 +207,7 @@ def stopped_run(directory: Path, **grid) -> Path:
     """A tiny run stopped after its first checkpoint."""
     spec = SweepSpec("bandit", TINY_ENV, ("import",), 2, 800, {**TINY_GRID, **grid}, 5, 10, 1)
     config = {"command": "sweep", **spec.to_json()}
-    assert run_sweep(Sweep.create(spec), directory, config, stop_after=1) is None
+    assert run_sweep(Sweep.create(spec), directory, config, options=RunOptions(stop_after=1)) is None
     return directory
 
 
@@ -264,7 +275,7 @@ def test_one_writer_per_run_directory_and_a_crashed_writers_lock_is_free(tmp_pat
     holder = textwrap.dedent(
         f"""
         import sys
-        from importjax.runs import writer_lock
+        from importjax.io.directory import writer_lock
         with writer_lock({str(out)!r}):
             print("held", flush=True)
             sys.stdin.read()
@@ -291,7 +302,7 @@ def test_one_writer_per_run_directory_and_a_crashed_writers_lock_is_free(tmp_pat
 
 WATCHED = """
 import sys, time
-from importjax.execution import Watchdog
+from importjax.sweeps.backend import Watchdog
 with Watchdog(0.5, lambda: "stalled", interval=0.1):
     if sys.argv[1] == "idle":
         time.sleep(10)
@@ -310,12 +321,15 @@ def test_the_watchdog_ends_an_idle_process_and_spares_a_busy_one():
     assert busy.returncode == 0 and busy.stdout.strip() == "finished"
 
 
-def test_a_reproduction_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path, monkeypatch):
-    monkeypatch.setattr(GroupRun, "step", failing_step(1, and_after=True))
+def test_a_reproduction_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path):
     out = tmp_path / "maze"
-    argv = ["reproduce", "maze2d-a", "--budget", "3200", "--seeds", "1", "--eval-episodes", "10"]
+
+    def run_setting(sweep, directory, config, resume, options):
+        options = dataclasses.replace(options, checkpoint_every=2, progress=fail_after(1))
+        run_sweep(sweep, directory, config, resume, options)
+
     with pytest.raises(RuntimeError, match="injected"):
-        main([*argv, "--out", str(out), "--quiet"])
+        reproduce(Reproduction("maze2d-a", "3200", 1, eval_episodes=10), out, False, run_setting=run_setting)
     assert not out.exists()
 
 
@@ -335,7 +349,8 @@ def test_an_interrupt_while_the_first_checkpoint_is_written_leaves_a_resumable_r
         raise KeyboardInterrupt  # right after the first (asynchronous) save starts
 
     with pytest.raises(KeyboardInterrupt):
-        run_sweep(Sweep.create(spec), out, {"command": "sweep", **spec.to_json()}, progress=interrupt)
+        options = RunOptions(progress=interrupt)
+        run_sweep(Sweep.create(spec), out, {"command": "sweep", **spec.to_json()}, options=options)
     assert f"continue with: importjax resume {out}" in capsys.readouterr().err
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["1"]
     main(["resume", str(out), "--quiet"])
@@ -346,22 +361,10 @@ def test_help_into_a_closed_pipe_is_not_a_traceback():
     """`importjax reproduce --help | head -1`: the reader has gone; one exit status, no BrokenPipeError."""
     read_end, write_end = os.pipe()
     os.close(read_end)  # every write now fails with EPIPE, as once `head` has exited
-    command = [sys.executable, "-c", "from importjax.entry import main; main()", "reproduce", "--help"]
+    command = [sys.executable, "-c", "from importjax.cli.entry import main; main()", "reproduce", "--help"]
     try:
         done = subprocess.run(command, stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=60)
     finally:
         os.close(write_end)
     assert "Traceback" not in done.stderr and "BrokenPipeError" not in done.stderr, done.stderr
     assert done.returncode == 1
-
-
-def test_xla_options_parse_to_typed_values_and_merge_into_the_policy():
-    fusion, level = "xla_cpu_use_fusion_emitters", "xla_backend_optimization_level"
-    assert parse_compiler_option(f"{fusion}=false") == (fusion, False)
-    assert parse_compiler_option(f"{level}=1") == (level, 1)
-    with pytest.raises(ValueError, match="expected xla_NAME=VALUE"):
-        parse_compiler_option("optimization_level")
-    policy = ExecutionPolicy(compiler_options=((level, 2),))
-    merged = policy.with_compiler_options({level: 1, fusion: False})
-    assert merged.jit_compiler_options == {level: 1, fusion: False}
-    assert policy.jit_compiler_options == {level: 2}

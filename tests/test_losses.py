@@ -4,9 +4,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from importjax.actions import Categorical
-from importjax.losses import discounted_returns, l_step_returns, policy_gradient_loss
-from importjax.rollout import Trajectory
+from importjax.networks.actions import Categorical
+from importjax.systems.losses import discounted_returns, l_step_returns, policy_gradient_loss
+from importjax.systems.rollout import Trajectory
 
 
 def trajectory() -> Trajectory:
@@ -96,9 +96,9 @@ def test_a2c_and_reinforce_losses_by_hand():
 
 
 def test_reward_scale_is_a_grid_key_shown_only_when_named():
-    from importjax.methods import METHODS
-    from importjax.plan import method_configs
-    from importjax.problems import make_problem
+    from importjax.sweeps.plan import method_configs
+    from importjax.systems.methods import METHODS
+    from importjax.systems.problems import make_problem
 
     problem = make_problem("pendulum")
     assert "reward_scale" not in method_configs(METHODS["informed"], problem, {})[0].shown
@@ -108,9 +108,9 @@ def test_reward_scale_is_a_grid_key_shown_only_when_named():
 
 
 def test_reinforce_neither_crosses_nor_shows_the_critic_keys():
-    from importjax.methods import METHODS
-    from importjax.plan import method_configs
-    from importjax.problems import make_problem
+    from importjax.sweeps.plan import method_configs
+    from importjax.systems.methods import METHODS
+    from importjax.systems.problems import make_problem
 
     grid = {"critic_coef": [1.0, 0.1, 0.01], "return_steps": [0, 5], "lr": [1e-3, 3e-3]}
     reinforce = method_configs(METHODS["import"], make_problem("maze2d"), grid)

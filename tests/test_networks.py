@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from importjax.networks import PixelEncoder, conv_as_patches
+from importjax.networks.layers import conv_as_patches
+from importjax.networks.modules import PixelEncoder
 
 NHWC = ("NHWC", "HWIO", "NHWC")
 
@@ -50,7 +51,7 @@ def test_conv_as_patches_refuses_what_it_does_not_compute():
 
 def test_the_pixel_encoder_keeps_flaxs_parameters_and_function():
     frames = jax.random.uniform(jax.random.PRNGKey(3), (5, 24, 32, 4))
-    ours, xla = PixelEncoder(16), PixelEncoder(16, jax.lax.conv_general_dilated)
+    ours, xla = PixelEncoder(16, "patches"), PixelEncoder(16, "xla")
     params = ours.init(jax.random.PRNGKey(4), frames)
     reference = xla.init(jax.random.PRNGKey(4), frames)
     assert jax.tree.structure(params) == jax.tree.structure(reference)  # checkpoints stay readable
@@ -62,7 +63,7 @@ def test_the_pixel_encoder_keeps_flaxs_parameters_and_function():
 def test_a_belief_sample_from_randoms_drawn_ahead_is_distraxs_sample_bit_for_bit(kind):
     """A rollout draws every step's belief randoms before its loop (`belief_noise`); the sample they
     give (`belief_sample`) is the belief distribution's own sample from the same key."""
-    from importjax.networks import belief_distribution, belief_noise, belief_sample
+    from importjax.networks.beliefs import belief_distribution, belief_noise, belief_sample
 
     raw = 3.0 * jax.random.normal(jax.random.PRNGKey(1), (50, 8 if kind in ("Beta", "Normal") else 4))
     for seed in range(3):

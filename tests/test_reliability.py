@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import importjax
-from importjax.cli import main
-from importjax.report import write_atomic
+from importjax.cli.main import main
+from importjax.io.report import write_atomic
 
 from tiny import tiny_cli_args
 
@@ -33,7 +33,7 @@ def test_sigkill_at_a_random_moment_then_resume_equals_an_uninterrupted_run(tmp_
     reference, killed = tmp_path / "reference", tmp_path / "killed"
     main([*SWEEP, *budget, "--out", str(reference)])
     process = subprocess.Popen(
-        [sys.executable, "-m", "importjax.cli", *SWEEP, *budget, "--out", str(killed)],
+        [sys.executable, "-m", "importjax.cli.main", *SWEEP, *budget, "--out", str(killed)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -45,15 +45,15 @@ def test_sigkill_at_a_random_moment_then_resume_equals_an_uninterrupted_run(tmp_
     process.wait()
     assert not (killed / "summary.json").exists(), "the run finished before it could be killed"
     main([*SWEEP, *budget, "--out", str(killed), "--resume"])
-    for name in ("summary.json", "curves.csv", "table.md"):
-        assert (reference / name).read_text() == (killed / name).read_text()
+    for name in ("summary.json", "curves.npz", "table.md"):
+        assert (reference / name).read_bytes() == (killed / name).read_bytes()
 
 
 def test_corrupted_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):
     budget = ["--total-env-steps", "2000"]
     out = tmp_path / "run"
     main([*SWEEP, *budget, "--out", str(out)])
-    expected = {name: (out / name).read_text() for name in ("summary.json", "curves.csv")}
+    expected = {name: (out / name).read_bytes() for name in ("summary.json", "curves.npz")}
     latest = out / "checkpoints" / str(finished_steps(out)[-1])
     for path in latest.rglob("*"):
         if path.is_file() and path.stat().st_size > 0:
@@ -61,14 +61,14 @@ def test_corrupted_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, ca
     (out / "summary.json").unlink()
     main([*SWEEP, *budget, "--out", str(out), "--resume"])
     assert "unreadable" in capsys.readouterr().err
-    assert {name: (out / name).read_text() for name in expected} == expected
+    assert {name: (out / name).read_bytes() for name in expected} == expected
     # The damaged one is set aside, its chunk saved again, and the older readable one kept beside it.
     assert (out / "checkpoints" / f"unreadable-{latest.name}").is_dir()
     assert finished_steps(out)[-1] == int(latest.name) and len(finished_steps(out)) == 2
     (out / "summary.json").unlink()
     main([*SWEEP, *budget, "--out", str(out), "--resume"])
     assert "unreadable" not in capsys.readouterr().err
-    assert {name: (out / name).read_text() for name in expected} == expected
+    assert {name: (out / name).read_bytes() for name in expected} == expected
 
 
 def test_a_diverging_config_is_reported_and_the_others_are_untouched():

@@ -2,7 +2,7 @@
 
 import pytest
 
-from importjax.results import config_label, parse_config_label
+from importjax.sweeps.results import config_label, parse_config_label
 
 
 @pytest.mark.parametrize(

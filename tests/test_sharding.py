@@ -6,13 +6,14 @@ import subprocess
 import sys
 
 SCRIPT = """
-import json, jax, importjax
+import hashlib, json, jax, importjax
+from importjax.io.curves import curves_bytes
 result = importjax.sweep(
     "bandit", {"num_arms": 3, "max_steps_in_episode": 10, "rho": 0.2}, methods=["import", "ucb"], seeds=3,
     total_env_steps=2000, grid={"episodes_per_update": [4], "hidden_size": [8], "task_embedding_size": [4]},
     eval_every=5, eval_episodes=10, evals_per_chunk=2,
 )
-print(json.dumps({"devices": jax.device_count(), "summary": result.summary(), "curves": result.curve_rows()}))
+print(json.dumps({"devices": jax.device_count(), "summary": result.summary(), "curves": hashlib.sha256(curves_bytes(result.methods)).hexdigest()}))
 """
 
 

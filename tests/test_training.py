@@ -7,10 +7,10 @@ import pytest
 
 import importjax
 from envs_jax.core import TEST, VAL
-from importjax.config import HParams, Shape
-from importjax.methods import METHODS
-from importjax.problems import make_problem
-from importjax.rollout import evaluation_rollout, rollout
+from importjax.systems.config import HParams, Shape
+from importjax.systems.methods import METHODS
+from importjax.systems.problems import make_problem
+from importjax.systems.rollout import evaluation_rollout, rollout
 
 from tiny import SUMMARY_METHOD_KEYS, TINY_ENV, TINY_GRID
 
@@ -126,7 +126,7 @@ def test_carry_best_snapshot_matches_selection_from_records():
 
 
 def test_evaluation_scores_validation_then_test_episodes(monkeypatch):
-    import importjax.train as train
+    import importjax.systems.train as train
 
     class Returns:
         def __init__(self, splits):
@@ -196,7 +196,7 @@ def test_thompson_sampling_draws_a_new_task_sample_at_every_step():
 
 
 def test_import_b0_trains_with_beta_zero_whatever_the_grid():
-    from importjax.plan import method_configs
+    from importjax.sweeps.plan import method_configs
 
     configs = method_configs(METHODS["import-b0"], make_problem("bandit"), {"beta": [1.0, 0.1]})
     assert [c.values["beta"] for c in configs] == [0.0]
@@ -266,7 +266,7 @@ def test_evaluation_uses_validation_and_test_pools():
 
 
 def test_inverse_cdf_action_sampling_matches_the_softmax():
-    from importjax.actions import Categorical
+    from importjax.networks.actions import Categorical
 
     logits = jnp.array([[0.0, 1.0, -1.0, 2.0], [0.0, -jnp.inf, -jnp.inf, -jnp.inf]])
     samples = jax.vmap(Categorical(4).sample, in_axes=(0, None))(
@@ -332,7 +332,7 @@ def test_evaluating_through_the_observation_table_equals_encoding_every_frame():
 def test_rollout_draws_before_its_loop_the_randoms_each_step_draws_from_its_own_key(family):
     """`rollout_together` draws every step's keys, action noise and env randoms before its scan; its
     trajectories are those of a step-by-step loop that draws each from the step's own key."""
-    from importjax.rollout import Policy, StepOutput, batch_params, rollout_together
+    from importjax.systems.rollout import Policy, StepOutput, batch_params, rollout_together
 
     problem = make_problem(family, {"max_steps_in_episode": 12})
     env, head, steps = problem.env, problem.action_head, 12

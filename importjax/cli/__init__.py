@@ -1,0 +1,1 @@
+"""The `importjax` command."""

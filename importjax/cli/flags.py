@@ -1,0 +1,86 @@
+"""The command line's shared flags (run options; the process group's are `cli.group`'s) and its parsers."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Annotated, Any
+
+import tyro
+
+from importjax.sweeps.spec import SweepError
+
+LIST_FLAGS = ("--methods", "--grid", "--env-option")  # flags taking several values
+
+
+@dataclasses.dataclass(frozen=True)
+class RunFlags:
+    """How a run goes in its directory (sweep, reproduce and resume)."""
+
+    checkpoint_every: int = 1
+    """chunks between checkpoints"""
+    quiet: bool = False
+    """no progress bar"""
+    tensorboard: bool = False
+    """also log scalars per method, configuration and seed to OUT/tensorboard (the tensorboard extra)"""
+
+
+Run = Annotated[RunFlags, tyro.conf.OmitArgPrefixes]
+
+
+def parse_value(text: str) -> int | float | str:
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_options(items: tuple[str, ...], field: str) -> dict[str, Any]:
+    """KEY=VALUE pairs (numbers where they parse)."""
+    options = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SweepError(f"{field}: got {item!r}, allowed: KEY=VALUE")
+        if key in options:
+            raise SweepError(f"{field}: {key!r} given twice; allowed: each key once")
+        options[key] = parse_value(value)
+    return options
+
+
+def parse_grid(items: tuple[str, ...]) -> dict[str, list[float]]:
+    """KEY=V1,V2,... pairs of numbers."""
+    grid = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        if not sep or not key or not values:
+            raise SweepError(f"--grid: got {item!r}, allowed: KEY=V1,V2,...")
+        parsed = [parse_value(v) for v in values.split(",")]
+        for v in parsed:
+            if isinstance(v, str) or not math.isfinite(v):
+                raise SweepError(f"grid.{key}: got {v!r}, allowed: finite numbers")
+        if key in grid:
+            raise SweepError(f"--grid: {key!r} given twice; allowed: each key once, with all its values")
+        grid[key] = parsed
+    return grid
+
+
+def check_given_once(argv: list[str]) -> None:
+    """Refuse a list flag given twice: the parser would keep only its last values."""
+    names = [arg.partition("=")[0].replace("_", "-") for arg in argv if arg.startswith("--")]
+    for flag in LIST_FLAGS:
+        if names.count(flag) > 1:
+            given = names.count(flag)
+            raise SweepError(f"{flag}: given {given} times; allowed: once, followed by all its values")
+
+
+def one_line(usage_error: str) -> str:
+    """tyro's boxed usage error as one line: its message, without the box and the help text."""
+    lines = [line.strip(" │╭╮╰╯─") for line in usage_error.splitlines()]  # a rule or a gap: ""
+    title, body = (lines[0], lines[1:]) if lines else ("", [])
+    start = next((i for i, line in enumerate(body) if line), len(body))
+    end = next((i for i in range(start, len(body)) if not body[i]), len(body))
+    message = " ".join(body[start:end]) or title  # the first paragraph, however the box wrapped it
+    return f"importjax: error: {message} (see importjax --help)"

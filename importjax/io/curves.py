@@ -1,0 +1,81 @@
+"""curves.npz: every run's evaluation records, per method (configurations, seeds, evaluations) arrays.
+
+The file holds, for each method M (in `methods`, the sweep's order): `M.configs`, the configuration
+labels (`config_label`, once each); `M.env_steps` (int32), `M.val_return` and `M.test_return`
+(float32) and `M.valid` (bool), each of shape (C, S, E), where an evaluation that a run did not make
+is not valid; and `M.diverged` (C, S). A zip of deflated .npy files (numpy's npz), read by `np.load`.
+"""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from importjax.io.files import RunDirectoryError, reason, write_atomic
+from importjax.sweeps.results import MethodResult, config_label, parse_config_label
+
+FILE = "curves.npz"
+RECORDS = {"env_steps": np.int32, "val_return": np.float32, "test_return": np.float32, "valid": bool}
+
+
+def packed(result: MethodResult) -> dict[str, np.ndarray]:
+    """A method's records with each run's evaluations moved to the front, in their order, and E the
+    most any run made: the same records give the same arrays, however the chunks that made them fell."""
+    valid = np.asarray(result.valid, bool)
+    order = np.argsort(~valid, axis=-1, kind="stable")  # valid evaluations first, in their order
+    width = int(valid.sum(-1).max(initial=0))
+    kept = np.take_along_axis(valid, order, -1)[..., :width]
+    return {
+        # What a run did not evaluate is 0, whatever the slot held.
+        field: np.where(
+            kept, np.take_along_axis(np.asarray(getattr(result, field)), order, -1)[..., :width], 0
+        ).astype(dtype)
+        for field, dtype in RECORDS.items()
+    }
+
+
+def curves_bytes(methods: dict[str, MethodResult]) -> bytes:
+    """The curves.npz file of `methods`' records."""
+    arrays: dict[str, np.ndarray] = {"methods": np.array(list(methods), dtype=str)}
+    for name, result in methods.items():
+        arrays[f"{name}.configs"] = np.array([config_label(c) for c in result.configs], dtype=str)
+        for field, array in packed(result).items():
+            arrays[f"{name}.{field}"] = array
+        arrays[f"{name}.diverged"] = np.asarray(result.diverged, bool)
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for key, array in arrays.items():
+            # A fixed timestamp: the same records give the same bytes (np.savez stamps the time).
+            entry = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            entry.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(entry, "w") as file:
+                np.lib.format.write_array(file, array, allow_pickle=False)
+    return buffer.getvalue()
+
+
+def write_curves(path: Path, methods: dict[str, MethodResult]) -> None:
+    write_atomic(path, curves_bytes(methods))
+
+
+def read_curves(path: Path) -> dict[str, MethodResult]:
+    """Each method's records from a curves.npz (returns in float64, as a sweep holds them), or one line
+    naming the file."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            methods = {}
+            for name in data["methods"].tolist():
+                configs = [parse_config_label(label) for label in data[f"{name}.configs"].tolist()]
+                records = {
+                    f: data[f"{name}.{f}"].astype(float) for f in ("env_steps", "val_return", "test_return")
+                }
+                records["valid"] = data[f"{name}.valid"].astype(bool)
+                diverged = data[f"{name}.diverged"].astype(bool)
+                methods[name] = MethodResult(name, configs, diverged=diverged, **records)
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as error:
+        raise RunDirectoryError(
+            f"{path}: unreadable ({reason(error)}); allowed: a curves.npz importjax wrote"
+        ) from None
+    return methods

@@ -1,0 +1,161 @@
+"""Tables and plots of results: table.md (ours beside the paper's) and curves.png, and the results files
+a finished sweep writes (curves.npz, table.md, curves.png, summary.json)."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from importjax.io.curves import FILE as CURVES_FILE
+from importjax.io.curves import write_curves
+from importjax.io.files import write_atomic
+from importjax.io.summary import FILE as SUMMARY_FILE
+from importjax.io.summary import write_summary
+from importjax.sweeps.results import MethodResult, SweepResult, config_label
+from importjax.sweeps.selection import smooth
+from importjax.systems.methods import METHODS
+
+
+def method_label(method: str) -> str:
+    """A method's row label (its id if it is not a method of this version)."""
+    return METHODS[method].label if method in METHODS else method
+
+
+def method_order(methods: set[str]) -> list[str]:
+    """Known methods in the registry's order, then any others by name."""
+    return [m for m in METHODS if m in methods] + sorted(methods - set(METHODS))
+
+
+def fmt(mean: float | None, std: float | None) -> str:
+    if mean is None:
+        return "diverged"
+    return f"{mean:.2f}({std:.2f})"
+
+
+def table_markdown(
+    summaries: dict[str, dict[str, Any]],
+    paper: dict[str, dict[str, list[float]]] | None = None,
+    title: str = "",
+) -> str:
+    """Methods as rows, settings as columns, mean(std) over seeds; the paper's value beside ours."""
+    settings = list(summaries)
+    methods = method_order({m for s in summaries.values() for m in s["methods"]})
+    columns = [(f"{name} ours", f"{name} paper") if paper else (name,) for name in settings]
+    header = ["Method", *(c for pair in columns for c in pair)]
+    lines = [f"## {title}\n" if title else "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for method in methods:
+        cells = [method_label(method)]
+        for name in settings:
+            entry = summaries[name]["methods"].get(method)
+            cells.append(fmt(entry["test_return_mean"], entry["test_return_std"]) if entry else "—")
+            if paper:
+                value = paper.get(name, {}).get(method)
+                cells.append(f"{value[0]:.2f}({value[1]:.2f})" if value else "—")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(line for line in lines if line != "") + "\n"
+
+
+def best_curves(
+    summary: dict[str, Any], methods: dict[str, MethodResult]
+) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per method, its selected config's test curve: (env_steps grid, mean, std) over seeds, each seed
+    smoothed with a window of 11 and interpolated onto a common env-step grid."""
+    curves = {}
+    for method, entry in summary["methods"].items():
+        result = methods.get(method)
+        if entry["best_config"] is None or result is None:
+            continue
+        labels = [config_label(c) for c in result.configs]
+        label = config_label(entry["best_config"])
+        if label not in labels:
+            continue
+        c = labels.index(label)
+        series = [
+            np.stack([result.env_steps[c, s][valid], result.test_return[c, s][valid]], 1)
+            for s, valid in enumerate(result.valid[c])
+            if valid.any()
+        ]
+        if not series:
+            continue
+        if all(len(s) == 1 for s in series):  # a non-learning baseline: one value per seed
+            values = np.array([s[0, 1] for s in series])
+            grid = np.array([0.0, float(summary["total_env_steps"])])
+            curves[method] = (grid, np.full(2, values.mean()), np.full(2, values.std()))
+            continue
+        end = min(s[-1, 0] for s in series)
+        grid = np.linspace(max(s[0, 0] for s in series), end, 100)
+        smoothed = np.stack([np.interp(grid, s[:, 0], smooth(s[:, 1])) for s in series])
+        curves[method] = (grid, smoothed.mean(0), smoothed.std(0))
+    return curves
+
+
+def plot_curves(
+    path: Path, summary: dict[str, Any], methods: dict[str, MethodResult], title: str = ""
+) -> None:
+    """curves.png: test return vs env steps, mean ± std over seeds, one line per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+    for method, (x, mean, std) in best_curves(summary, methods).items():
+        style = "--" if method in METHODS and METHODS[method].reference else "-"
+        (line,) = ax.plot(x, mean, style, label=method_label(method))
+        ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("test return")
+    ax.set_title(title or summary["env"].get("name", ""))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
+    plt.close(fig)
+    write_atomic(path, buffer.getvalue())
+
+
+def results_title(summary: dict[str, Any], methods: dict[str, MethodResult], name: str | None = None) -> str:
+    """The title of a run's table.md and curves.png: `name` (a reproduction's setting) or the env, and,
+    for results of an unfinished run, how far its slowest learning run (diverged ones aside) got."""
+    title = name or env_title(summary["env"])
+    diverged = {
+        (method, config_label(config))
+        for method, entry in summary["methods"].items()
+        for config in entry["diverged_configs"]
+    }
+    reached = []
+    for method, result in methods.items():
+        if method in METHODS and not METHODS[method].learns:
+            continue
+        for c, config in enumerate(result.configs):
+            if (method, config_label(config)) in diverged:
+                continue
+            for s, valid in enumerate(result.valid[c]):
+                if valid.any():
+                    reached.append(int(result.env_steps[c, s][valid].max()))
+    total = summary["total_env_steps"]
+    if reached and min(reached) < total:
+        title += f", unfinished: {min(reached):,} of {total:,} env steps"
+    return title
+
+
+def write_results(directory: Path, result: SweepResult, name: str | None = None) -> dict[str, Any]:
+    """curves.npz, table.md, curves.png and summary.json of a sweep's results; returns the summary."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    summary = result.summary()
+    title = results_title(summary, result.methods, name)
+    write_curves(directory / CURVES_FILE, result.methods)
+    write_atomic(directory / "table.md", table_markdown({title: summary}))
+    plot_curves(directory / "curves.png", summary, result.methods, title)
+    write_summary(directory / SUMMARY_FILE, summary)  # last: summary.json marks a run finished
+    return summary
+
+
+def env_title(env: dict[str, Any]) -> str:
+    options = ", ".join(f"{k}={v}" for k, v in env.items() if k != "name")
+    return f"{env['name']} ({options})" if options else env["name"]

@@ -1,0 +1,132 @@
+"""A sweep run in its directory: config.json, a checkpoint after chunks, exact resume, the results files."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from importjax.io.checkpoints import checkpoint_manager, restore_latest, save_checkpoint
+from importjax.io.directory import CONFIG_FILE, RunDirectory, apply_extension, new_directory
+from importjax.io.files import write_json
+from importjax.io.report import write_results
+from importjax.sweeps.backend import Watchdog, stall_seconds
+from importjax.sweeps.distributed import PeerWatch, barrier, collective, multiprocess, peer_seconds, primary
+from importjax.sweeps.results import SweepResult
+from importjax.sweeps.sweep import Sweep
+
+Callback = Callable[[Sweep, int, float], None]  # (sweep, chunks done, seconds since the first chunk)
+
+
+@dataclasses.dataclass(frozen=True)
+class RunOptions:
+    """How a sweep runs in its directory."""
+
+    checkpoint_every: int = 1  # chunks between checkpoints (and after the last)
+    progress: Callback | None = None  # called after every chunk
+    title: str = ""  # of table.md and curves.png (a reproduction's setting)
+    # How a run stopped after its first checkpoint says to continue: "" for `importjax resume OUT`,
+    # None for nothing (a caller that says it).
+    resume_hint: str | None = ""
+    stop_after: int | None = None  # end this process's work after that many chunks (tests of resume)
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: Path,
+    config: dict[str, Any],
+    resume: bool = False,
+    options: RunOptions = RunOptions(),
+    extension: dict[str, Any] | None = None,
+) -> SweepResult | None:
+    """Run (or resume) `sweep` in `out`, checkpointing every `options.checkpoint_every` chunks.
+
+    `out` is created (it must not exist) unless resuming, and locked for one writer. A run that fails
+    before its first checkpoint leaves nothing behind; one that fails later prints how to continue. On
+    the CPU backend a `Watchdog` ends a process that stops making progress. `extension` (from
+    `RunDirectory.extended`, with resume) is applied once the latest checkpoint is restored, so a run
+    that cannot continue is left as it was. In a process group every process calls this with the same
+    arguments; process 0 writes the files, all of them write the checkpoints.
+    """
+    out = Path(out)
+    hint = f"importjax resume {out}" if options.resume_hint == "" else options.resume_hint
+    seconds = stall_seconds() if sweep.policy.watch_for_stalls else None
+    with new_directory(out, resume, hint):
+        if not resume and primary():
+            write_json(out / CONFIG_FILE, config)
+        manager, leaving = checkpoint_manager(out), False
+        peers = PeerWatch(peer_seconds(), "the checkpoints are kept: rerun every process with --resume")
+
+        def stalled() -> str:
+            again = hint or f"importjax resume {out}"
+            return (
+                f"importjax: error: no progress for {seconds:.0f} s at 0 % CPU (XLA's CPU runtime has "
+                f"been seen to wedge); the checkpoints are kept; continue with: {again}"
+            )
+
+        try:
+            with peers, collective("training"):
+                sweep.start()
+                chunk = restore_latest(manager, sweep, set_aside=True) if resume else 0
+                if extension is not None:
+                    _extend(sweep, out, extension)
+                started = time.perf_counter()
+                with Watchdog(seconds, stalled) if seconds else contextlib.nullcontext():
+                    while not sweep.done:
+                        sweep.step()
+                        chunk += 1
+                        if chunk % options.checkpoint_every == 0 or sweep.done:
+                            save_checkpoint(manager, chunk, sweep)  # asynchronous: overlaps the next chunk
+                        if options.progress is not None:
+                            options.progress(sweep, chunk, time.perf_counter() - started)
+                        if options.stop_after is not None and chunk >= options.stop_after and not sweep.done:
+                            return None
+        except BaseException:
+            # In a group, a process that fails leaves at once: a checkpoint being written cannot commit
+            # without the others, and waiting for it would wait for them.
+            leaving = multiprocess()
+            raise
+        finally:
+            if not leaving:
+                with contextlib.suppress(Exception):  # a checkpoint still being written commits (or not)
+                    manager.wait_until_finished()
+                manager.close()
+        result = sweep.result()
+        if primary():
+            write_results(out, result, options.title)
+        return result
+
+
+def _extend(sweep: Sweep, out: Path, extension: dict[str, Any]) -> None:
+    """Apply a larger budget once the old one's latest checkpoint is restored."""
+    between, learning = sweep.runs_between_evaluations()
+    barrier(f"restored {out}")  # every process has read the old config.json
+    if primary():
+        apply_extension(out, extension)
+        if between:
+            print(
+                f"importjax: note: {between} of {learning} runs stopped between two evaluations (their old "
+                "budget ended inside an evaluation period); they go on from there, so their later "
+                "evaluations fall at other updates than in a run made with the larger budget from the start",
+                file=sys.stderr,
+            )
+
+
+def results_so_far(run: RunDirectory) -> SweepResult | None:
+    """An unfinished sweep's results at its latest checkpoint (read only), or None without one.
+
+    A run made on N devices (a process group's included) is read on N devices."""
+    run.check_devices()
+    sweep = Sweep.create(run.spec, check_memory=False)  # nothing but states is allocated
+    manager = checkpoint_manager(run.path, read_only=True) if (run.path / "checkpoints").is_dir() else None
+    if manager is None:
+        return None
+    sweep.start()
+    try:
+        return sweep.result() if restore_latest(manager, sweep) else None
+    finally:
+        manager.close()

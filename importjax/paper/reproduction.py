@@ -1,0 +1,133 @@
+"""`importjax reproduce`: a preset's settings, one run directory each, and the table beside the paper's."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+
+import jax
+
+from importjax.io.directory import (
+    CONFIG_FILE,
+    RunDirectory,
+    check_new,
+    check_resumable,
+    group_context,
+    new_directory,
+    sweep_config,
+)
+from importjax.io.files import write_atomic, write_json
+from importjax.io.report import table_markdown
+from importjax.io.runner import RunOptions, run_sweep
+from importjax.io.summary import FILE as SUMMARY_FILE
+from importjax.io.summary import read_summary
+from importjax.paper.presets import PRESETS, Preset
+from importjax.sweeps.distributed import primary
+from importjax.sweeps.spec import SweepError, check_positive_int
+from importjax.sweeps.sweep import Sweep
+
+# Drives one setting's sweep: (sweep, directory, config, resume, options), as `run_sweep`.
+RunSetting = Callable[[Sweep, Path, dict, bool, RunOptions], object]
+
+
+def slug(name: str) -> str:
+    """A setting's name as a directory name."""
+    return "".join(c if c.isalnum() or c in "-." else "_" for c in name).strip("_")
+
+
+@dataclasses.dataclass(frozen=True)
+class Reproduction:
+    """What `importjax reproduce` was given: a reproduction directory's config.json."""
+
+    preset: str
+    budget: str = "quick"  # quick, paper, or a number of env steps
+    seeds: int = 3
+    eval_episodes: int | None = None  # None: the preset's
+    eval_every: int | None = None  # None: the preset's
+    grid: dict[str, list[float]] | None = None  # None: the budget's
+
+    def __post_init__(self):
+        if self.preset not in PRESETS:
+            raise SweepError(f"preset: got {self.preset!r}, allowed: {', '.join(PRESETS)}")
+        budget = self.budget
+        if budget not in ("quick", "paper") and not (budget.isdigit() and int(budget) > 0):
+            raise SweepError(
+                f"--budget: got {budget!r}, allowed: quick, paper or a positive number of env steps"
+            )
+        if self.eval_every is not None:
+            check_positive_int("--eval-every", self.eval_every)
+        preset = PRESETS[self.preset]
+        set_field = object.__setattr__  # frozen: the preset's defaults filled in once, here
+        set_field(
+            self, "eval_episodes", preset.eval_episodes if self.eval_episodes is None else self.eval_episodes
+        )
+        set_field(self, "eval_every", preset.eval_every if self.eval_every is None else self.eval_every)
+        set_field(self, "grid", preset.budget(budget)[1] if self.grid is None else self.grid)
+
+    @property
+    def table(self) -> Preset:
+        return PRESETS[self.preset]
+
+    @classmethod
+    def of(cls, run: RunDirectory) -> Reproduction:
+        names = [f.name for f in dataclasses.fields(cls)]
+        return cls(**{k: run.config[k] for k in names})
+
+    def config(self) -> dict:
+        return {"command": "reproduce", **dataclasses.asdict(self), **group_context()}
+
+
+def reproduce(
+    reproduction: Reproduction,
+    out: Path,
+    resume: bool,
+    options: RunOptions = RunOptions(),
+    run_setting: RunSetting = run_sweep,
+) -> str:
+    """Run every setting of the preset not finished yet in `out`, then write and return its table.md.
+
+    Every setting's spec is validated (and its plan's memory checked) before anything runs; `options`
+    apply to each setting's run, whose title is the setting's name.
+    """
+    preset, config = reproduction.table, reproduction.config()
+    specs = {
+        s.name: preset.spec(s, reproduction.budget, reproduction.seeds, reproduction.eval_episodes,
+                            reproduction.eval_every, reproduction.grid)
+        for s in preset.settings
+    }  # fmt: skip
+    out = check_resumable(out, config).path if resume else check_new(out)
+    finished = {s.name for s in preset.settings if (Path(out) / slug(s.name) / SUMMARY_FILE).is_file()}
+    sweeps = {name: Sweep.create(spec) for name, spec in specs.items() if name not in finished}
+    with new_directory(out, resume, f"importjax resume {out}"):
+        if not resume and primary():
+            write_json(out / CONFIG_FILE, config)
+        context = {k: v for k, v in config.items() if k not in group_context()}
+        for setting in preset.settings:
+            if setting.name not in sweeps:
+                continue  # finished before an interruption
+            directory = out / slug(setting.name)
+            setting_config = sweep_config(specs[setting.name], **context, setting=setting.name)
+            again = resume and directory.exists()
+            check_resumable(directory, setting_config) if again else check_new(directory)
+            setting_options = dataclasses.replace(options, title=setting.name, resume_hint=None)
+            run_setting(sweeps[setting.name], directory, setting_config, again, setting_options)
+            # Free this setting's compiled programs: XLA's CPU JIT keeps memory mappings per executable,
+            # and a whole table's worth of them exhausts the process's map count.
+            jax.clear_caches()
+        return render_reproduction(RunDirectory(Path(out), config, "reproduction", None))
+
+
+def render_reproduction(run: RunDirectory) -> str:
+    """table.md of a reproduction directory from its settings' summary.json files, beside the paper."""
+    preset = PRESETS[run.config["preset"]]
+    summaries, paper = {}, {}
+    for setting in preset.settings:
+        path = run.path / slug(setting.name) / SUMMARY_FILE
+        if path.is_file():
+            summaries[setting.name] = read_summary(path)
+            paper[setting.name] = setting.paper
+    table = table_markdown(summaries, paper if any(paper.values()) else None, preset.title)
+    if primary():
+        write_atomic(run.path / "table.md", table)
+    return table

@@ -1,0 +1,126 @@
+"""The sweep specification: what `importjax.sweep`, the CLI and a run directory's config.json describe."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from envs_jax.domains import DomainError, integer
+from importjax.sweeps.plan import method_configs
+from importjax.systems.config import GRID_DOMAINS, Shape
+from importjax.systems.methods import METHODS
+from importjax.systems.problems import ALGORITHMS, Problem, make_problem
+
+
+class SweepError(DomainError):
+    """A sweep argument is invalid (raised before anything compiles)."""
+
+
+# The allowed values of the spec's integer fields (bounds that keep one plan on one machine's scale).
+FIELD_DOMAINS = {
+    "seeds": integer(1, 1000),
+    "total_env_steps": integer(1, 2_000_000_000),  # the train state counts env steps in int32
+    "eval_every": integer(1, 10**7),
+    "eval_episodes": integer(1, 100_000),
+    "evals_per_chunk": integer(1, 10_000),
+}
+
+
+def check_positive_int(field: str, value: Any) -> int:
+    """`value` if it is an integer ≥ 1, else a one-line `SweepError` naming `field`."""
+    return integer(1).check(field, value, SweepError)
+
+
+def check_grid(grid: Mapping[str, Sequence[float]] | None) -> dict[str, tuple[float, ...]]:
+    """A grid of known keys, each a non-empty list of values inside the key's domain."""
+    checked = {}
+    for key, values in dict(grid or {}).items():
+        if key not in GRID_DOMAINS:
+            raise SweepError(f"grid: unknown key {key!r}; allowed: {', '.join(GRID_DOMAINS)}")
+        if not isinstance(values, list | tuple) or not values:
+            raise SweepError(f"grid.{key}: got {values!r}, allowed: a non-empty list of numbers")
+        checked[key] = tuple(GRID_DOMAINS[key].check(f"grid.{key}", v, SweepError) for v in values)
+    return checked
+
+
+def check_buffers(name: str, shape: Shape) -> None:
+    """A method with an informed buffer needs at least one episode in each of its two buffers."""
+    history, informed = shape.split_episodes()
+    if min(history, informed) < 1:
+        raise SweepError(
+            f"grid.informed_fraction: {shape.informed_fraction} of episodes_per_update "
+            f"{shape.episodes_per_update} leaves {name}'s {'informed' if informed < 1 else 'history'} buffer "
+            "empty; allowed: values with round(informed_fraction * episodes_per_update) in [1, "
+            "episodes_per_update - 1]"
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    """Everything a sweep's results depend on; validated on construction, equal iff the sweeps are."""
+
+    env: str = "bandit"
+    env_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    methods: tuple[str, ...] = ("import", "rnn")
+    seeds: int = 3
+    total_env_steps: int = 10**6
+    grid: Mapping[str, tuple[float, ...]] = dataclasses.field(default_factory=dict)
+    eval_every: int | None = None  # updates between evaluations; None: about 40 evaluations per run
+    eval_episodes: int = 100  # validation and test episodes per evaluation
+    evals_per_chunk: int = 5  # evaluation periods per compiled chunk
+    algorithm: str | None = None  # "a2c" or "reinforce"; None: the family's (the paper's) choice
+
+    def __post_init__(self):
+        set_field = object.__setattr__  # frozen: normalise once, here
+        if not isinstance(self.env, str):
+            raise SweepError(f"env: got {self.env!r}, allowed: a family name")
+        if not isinstance(self.env_options or {}, Mapping):
+            raise SweepError(
+                f"env_options: got {self.env_options!r}, allowed: a mapping of option names to values"
+            )
+        if not isinstance(self.grid or {}, Mapping):
+            raise SweepError(f"grid: got {self.grid!r}, allowed: a mapping of keys to lists of values")
+        if isinstance(self.methods, str) or not isinstance(self.methods, Sequence):
+            raise SweepError(f"methods: got {self.methods!r}, allowed: a list of {', '.join(METHODS)}")
+        set_field(self, "env_options", dict(self.env_options or {}))
+        set_field(self, "methods", tuple(self.methods))
+        set_field(self, "grid", check_grid(self.grid))
+        if not self.methods:
+            raise SweepError("methods: empty; allowed: " + ", ".join(METHODS))
+        for name in self.methods:
+            if not isinstance(name, str) or name not in METHODS:
+                raise SweepError(f"methods: unknown {name!r}; allowed: {', '.join(METHODS)}")
+        for field, domain in FIELD_DOMAINS.items():
+            if field != "eval_every" or self.eval_every is not None:
+                set_field(self, field, domain.check(field, getattr(self, field), SweepError))
+        if self.algorithm is not None and self.algorithm not in ALGORITHMS:
+            raise SweepError(f"algorithm: got {self.algorithm!r}, allowed: {', '.join(ALGORITHMS)}")
+        problem = self.problem()  # the env and its options
+        for name in self.methods:
+            families = METHODS[name].families
+            if families is not None and self.env not in families:
+                raise SweepError(f"methods: {name!r} runs on {', '.join(families)} only, not {self.env!r}")
+        set_field(self, "env_options", type(problem.env).check_options(self.env_options))
+        for name in self.methods:
+            if "informed_fraction" in METHODS[name].shape_keys:
+                for config in method_configs(METHODS[name], problem, self.grid):
+                    check_buffers(name, config.shape)
+
+    def problem(self) -> Problem:
+        """The train-split problem (raises `TaskOptionError` for a bad env or option)."""
+        return make_problem(self.env, self.env_options, self.algorithm)
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict (config.json); `from_json` reads it back to an equal spec."""
+        document = dataclasses.asdict(self)
+        document["methods"] = list(self.methods)
+        document["grid"] = {k: list(v) for k, v in self.grid.items()}
+        return document
+
+    @classmethod
+    def from_json(cls, document: Mapping[str, Any]) -> SweepSpec:
+        """The spec of `to_json`'s dict; keys it does not know (e.g. `command`) are ignored and absent
+        ones take their defaults (config files written before they existed)."""
+        fields = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in document.items() if k in fields})

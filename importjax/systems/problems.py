@@ -1,0 +1,89 @@
+"""What the methods need to know of an environment family: shapes, belief kind, the paper's choices."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import envs_jax
+from envs_jax import TaskEnvironment
+from importjax.networks.actions import ActionHead, action_head
+from importjax.systems.config import Shape
+
+ALGORITHMS = ("a2c", "reinforce")
+
+
+@dataclasses.dataclass(frozen=True)
+class FamilyDefaults:
+    """The paper's choices for a family (its appendices B.2 and C)."""
+
+    belief_kind: str  # distrax belief of TS and TI over μ (see `networks.BELIEF_KINDS`)
+    algorithm: str  # a2c, or reinforce (no critic: the mazes)
+    hidden_size: int  # hs
+    task_embedding_size: int  # hs_μ
+
+
+FAMILY_DEFAULTS = {
+    "bandit": FamilyDefaults("Beta", "a2c", 32, 32),
+    "cartpole": FamilyDefaults("Normal", "a2c", 16, 16),
+    "cartpole-task": FamilyDefaults("Categorical", "a2c", 16, 16),
+    "acrobot": FamilyDefaults("Normal", "a2c", 64, 64),
+    "maze2d": FamilyDefaults("Bernoulli", "reinforce", 16, 8),
+    "maze3d": FamilyDefaults("Bernoulli", "reinforce", 16, 8),
+    "pendulum": FamilyDefaults("Normal", "a2c", 32, 32),  # not in the paper: acrobot's choices, smaller
+    "halfcheetah-vel": FamilyDefaults("Normal", "a2c", 64, 64),  # not in the paper: acrobot's choices
+}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Problem:
+    """An environment with its training params, the family's defaults and the training algorithm."""
+
+    family: str
+    env: TaskEnvironment
+    env_params: Any  # the train split's params (concrete, or traced: see `Method.with_env_params`)
+    defaults: FamilyDefaults
+    num_steps: int  # T, the length of every rollout
+    algorithm: str  # a2c or reinforce
+    convolution: str = "xla"  # how pixel encoders compute convolutions: the backend's choice (`Networks`)
+
+    @property
+    def use_critic(self) -> bool:
+        """A2C trains a critic as the baseline; REINFORCE has none."""
+        return self.algorithm == "a2c"
+
+    @property
+    def action_head(self) -> ActionHead:
+        """Categorical for a discrete action space, Gaussian for a box."""
+        return action_head(self.env.action_space(self.env_params))
+
+    @property
+    def obs_shape(self) -> tuple[int, ...]:
+        return tuple(self.env.observation_space(self.env_params).shape)
+
+    @property
+    def task_dim(self) -> int:
+        return int(self.env.task_space(self.env_params).shape[0])
+
+    def shape(self, **overrides: Any) -> Shape:
+        """A Shape with the family's network sizes unless overridden."""
+        sizes = {
+            "hidden_size": self.defaults.hidden_size,
+            "task_embedding_size": self.defaults.task_embedding_size,
+        }
+        return Shape(**{**sizes, **overrides})
+
+
+def make_problem(family: str, options: dict[str, Any] | None = None, algorithm: str | None = None) -> Problem:
+    """The train-split environment of `family` with `options` (see `envs_jax.make`), trained by
+    `algorithm` (default: the family's, as in the paper)."""
+    options = dict(options or {})
+    if "split" in options:
+        raise envs_jax.TaskOptionError(
+            "split: chosen by the protocol (train to learn, val and test to evaluate); allowed: leave it out"
+        )
+    env, params = envs_jax.make(family, **options)
+    defaults = FAMILY_DEFAULTS[family]
+    return Problem(
+        family, env, params, defaults, int(params.max_steps_in_episode), algorithm or defaults.algorithm
+    )

@@ -1,0 +1,156 @@
+"""A training run as pure functions: `init`, then `chunk` after `chunk` of updates and evaluations.
+
+A chunk is a `lax.scan` over evaluation periods, each a `lax.scan` of `eval_every` updates followed
+by one evaluation on the 100 validation and 100 test tasks; the best-validation snapshot and its
+test score live in the carry. The sweep vmaps `init` and `chunk` over seeds × configs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from envs_jax.core import POOL_SIZE, TEST, VAL
+from importjax.systems.config import HParams
+from importjax.systems.methods.base import Method
+from importjax.systems.rollout import evaluation_rollout
+
+GRADIENT_CLIP = 40.0
+
+
+def make_optimizer(lr: jax.Array) -> optax.GradientTransformation:
+    """Global-norm clipping at 40, then Adam(η); η may be a traced (vmapped) leaf."""
+    return optax.chain(optax.clip_by_global_norm(GRADIENT_CLIP), optax.adam(lr))
+
+
+@struct.dataclass
+class RunState:
+    params: Any
+    opt_state: Any
+    key: jax.Array
+    eval_key: jax.Array  # fixed: every evaluation sees the same task draws
+    env_step_budget: jax.Array  # a leaf, so runs of any budget share one compiled program
+    env_steps: jax.Array
+    updates: jax.Array
+    diverged: jax.Array
+    best_val: jax.Array
+    test_at_best: jax.Array
+    best_params: Any
+
+
+class EvalRecord(NamedTuple):
+    env_steps: jax.Array
+    val_return: jax.Array
+    test_return: jax.Array
+    valid: jax.Array  # the run was still training (within budget, finite) during this period
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Trainer:
+    method: Method
+    total_env_steps: int
+    eval_every: int = 10  # updates between evaluations
+    eval_episodes: int = POOL_SIZE  # per split
+
+    def with_env_params(self, env_params: Any) -> Trainer:
+        return dataclasses.replace(self, method=self.method.with_env_params(env_params))
+
+    def init(self, key: jax.Array, hparams: HParams) -> RunState:
+        key_params, key_eval, key_run = jax.random.split(key, 3)
+        params = self.method.init(key_params)
+        return RunState(
+            params=params,
+            opt_state=make_optimizer(hparams.lr).init(params),
+            key=key_run,
+            eval_key=key_eval,
+            env_step_budget=jnp.asarray(self.total_env_steps, jnp.int32),
+            env_steps=jnp.zeros((), jnp.int32),
+            updates=jnp.zeros((), jnp.int32),
+            diverged=jnp.zeros((), bool),
+            best_val=jnp.full((), -jnp.inf, jnp.float32),  # strong dtypes: `chunk` returns the same
+            test_at_best=jnp.full((), jnp.nan, jnp.float32),  # types, so it compiles once, not twice
+            best_params=params,
+        )
+
+    def evaluate(self, params: Any, hparams: HParams, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """Mean return of the test-time policy over validation and test episodes (one rollout)."""
+        problem, n = self.method.problem, self.eval_episodes
+        splits = jnp.concatenate([jnp.full((n,), VAL), jnp.full((n,), TEST)])
+        trajectory = evaluation_rollout(
+            problem.env,
+            problem.env_params.replace(split=splits),
+            self.method.test_policy(params, hparams),
+            key,
+            2 * n,
+            problem.num_steps,
+        )
+        returns = trajectory.episode_returns()
+        return returns[:n].mean(), returns[n:].mean()
+
+    def update(self, state: RunState, hparams: HParams) -> RunState:
+        """One gradient step on the method's summed loss terms; frozen (its key too) once over budget or
+        diverged, so a run given a larger budget later continues with the key it stopped at."""
+        key, key_loss = jax.random.split(state.key)
+
+        def total_loss(params):
+            terms, env_steps = self.method.loss_terms(params, hparams, key_loss)
+            return sum(terms.values()), env_steps
+
+        (loss, env_steps), grads = jax.value_and_grad(total_loss, has_aux=True)(state.params)
+        updates, opt_state = make_optimizer(hparams.lr).update(grads, state.opt_state, state.params)
+        params = optax.apply_updates(state.params, updates)
+        active = (state.env_steps < state.env_step_budget) & ~state.diverged
+        finite = jnp.isfinite(loss) & jnp.isfinite(optax.tree.norm(grads))
+        keep = active & finite
+        return state.replace(
+            params=_select(keep, params, state.params),
+            opt_state=_select(keep, opt_state, state.opt_state),
+            key=jnp.where(active, key, state.key),
+            env_steps=state.env_steps + jnp.where(active, env_steps, 0),
+            updates=state.updates + active,
+            diverged=state.diverged | (active & ~finite),
+        )
+
+    def training(self, state: RunState) -> jax.Array:
+        """The run is within budget and finite: the evaluation after its next updates counts."""
+        return (state.env_steps < state.env_step_budget) & ~state.diverged
+
+    def evaluation(self, state: RunState, hparams: HParams, valid: jax.Array) -> tuple[RunState, EvalRecord]:
+        """Evaluate, and keep the snapshot (and its test score) if validation improved."""
+        val, test = self.evaluate(state.params, hparams, state.eval_key)
+        val, test = (jnp.where(state.diverged, jnp.nan, x) for x in (val, test))
+        improved = valid & (val > state.best_val)
+        state = state.replace(
+            best_val=jnp.where(improved, val, state.best_val),
+            test_at_best=jnp.where(improved, test, state.test_at_best),
+            best_params=_select(improved, state.params, state.best_params),
+        )
+        return state, EvalRecord(state.env_steps, val, test, valid)
+
+    def chunk(self, state: RunState, hparams: HParams, num_evals: int) -> tuple[RunState, EvalRecord]:
+        """`num_evals` periods of `eval_every` updates, each followed by an evaluation."""
+
+        def period(state, _):
+            valid = self.training(state)
+            if self.method.learns:
+                state = jax.lax.scan(
+                    lambda s, _: (self.update(s, hparams), None), state, None, self.eval_every
+                )[0]
+            return self.evaluation(state, hparams, valid)
+
+        return jax.lax.scan(period, state, None, num_evals)
+
+    def done(self, state: RunState) -> jax.Array:
+        """Whether the run needs no more chunks."""
+        if not self.method.learns:
+            return jnp.asarray(True)
+        return (state.env_steps >= state.env_step_budget) | state.diverged
+
+
+def _select(condition: jax.Array, on_true: Any, on_false: Any) -> Any:
+    return jax.tree.map(lambda a, b: jnp.where(condition, a, b), on_true, on_false)
