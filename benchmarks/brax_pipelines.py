@@ -4,7 +4,8 @@
 
 Each ENV:PIPELINE runs `--envs` copies of brax's `env.step`, vmapped inside one jitted `lax.scan` over
 `--steps` steps of uniform random actions. The first call (compile and one run) is timed apart from a
-second run. Prints one JSON line per environment.
+second run. Prints one JSON line per environment; with `--log` (after the environments), one row per
+environment is appended to benchmarks/results.jsonl.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import time
 
 import jax
 from brax import envs
+from log import add_argument, append, command  # benchmarks/ is the script's directory
 
 
 def build_rollout(env, num_envs: int, num_steps: int):
@@ -59,9 +61,13 @@ def main() -> None:
     parser.add_argument("envs_pipelines", nargs="+", metavar="ENV:PIPELINE")
     parser.add_argument("--envs", type=int, default=128)
     parser.add_argument("--steps", type=int, default=50)
+    add_argument(parser)
     args = parser.parse_args()
     for name in args.envs_pipelines:
-        print(json.dumps(measure(name, args.envs, args.steps)), flush=True)
+        row = measure(name, args.envs, args.steps)
+        print(json.dumps(row), flush=True)
+        if args.log:
+            append("brax_pipelines.py", command(), args.log, steps=args.steps, **row)
 
 
 if __name__ == "__main__":

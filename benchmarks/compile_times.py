@@ -9,6 +9,8 @@ times, and the size of the lowered program (StableHLO lines, while loops, threef
 `--evaluation off` replaces the evaluation by a constant, so the difference is the evaluation's cost.
 `--threefry-lowering unrolled` lowers the threefry hash as jax does off the CPU (straight-line rounds)
 instead of the CPU's rolled `while` loop: the same bits, fewer loops.
+With `--log`, one row for the whole run (its programs summarised per method in `by_method`) is appended
+to benchmarks/results.jsonl.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import time
 
 import jax
 import jax.numpy as jnp
+from log import add_argument, append, command  # benchmarks/ is the script's directory
 
 import importjax
 import importjax.networks as networks
@@ -41,6 +44,7 @@ def main() -> None:
     parser.add_argument(
         "--xla-option", type=parse_compiler_option, action="append", default=[], help="xla_NAME=VALUE"
     )
+    add_argument(parser)
     args = parser.parse_args()
     if args.belief == "mean":  # not a sampler: the Beta's mean in its place, to measure the sampler's cost
         networks.Beta._sample_n = lambda self, key, n: jnp.broadcast_to(self.mean(), (n, *self.batch_shape))
@@ -58,6 +62,7 @@ def main() -> None:
     _, grid = preset.budget("quick")
     options = dict(args.xla_option)
     policy = ExecutionPolicy.for_backend().with_compiler_options(options)
+    rows = []
     for setting in preset.settings[: args.settings]:
         spec = importjax.SweepSpec(
             env=setting.env,
@@ -92,8 +97,30 @@ def main() -> None:
                 "while_loops": text.count("stablehlo.while"),
                 "threefry_functions": len(re.findall(r"func\.func private @threefry2x32", text)),
             }
+            rows.append(row)
             print(json.dumps(row), flush=True)
         jax.clear_caches()
+    if args.log:
+        append("compile_times.py", command(), args.log, **summary(args.preset, rows))
+
+
+def summary(preset: str, rows: list[dict]) -> dict:
+    """The run's programs per method: how many, the slowest lowering and compile, the total's range."""
+    by_method: dict[str, dict] = {}
+    for row in rows:
+        entry = by_method.setdefault(row["method"], {"programs": 0, "total_s_min": row["total_s"]})
+        entry["programs"] += 1
+        entry["total_s_min"] = min(entry["total_s_min"], row["total_s"])
+        for key in ("total_s", "lower_s", "compile_s", "stablehlo_lines", "while_loops"):
+            entry[f"{key}_max"] = max(entry.get(f"{key}_max", row[key]), row[key])
+    slowest = max(by_method, key=lambda m: by_method[m]["total_s_max"])
+    return {
+        "preset": preset,
+        "programs": len(rows),
+        "slowest_method": slowest,
+        "max_total_s": by_method[slowest]["total_s_max"],
+        "by_method": by_method,
+    }
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ run round-robin over the environments).
 Prints one JSON line per environment, then one line with the ratio of our cartpole to gymnax's.
 For maze3d (32 × 24 pixels by default) `frames_per_s` counts the first-person frames delivered; the
 auto-resetting step renders two per step (the next state's and the reset's), a rollout's `step_env` one.
+With `--log`, one row (every environment's figures in `by_env`) is appended to benchmarks/results.jsonl.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import time
 import gymnax
 import jax
 import jax.numpy as jnp
+from log import add_argument, append, command  # benchmarks/ is the script's directory
 
 import envs_jax
 
@@ -72,6 +74,7 @@ def main(argv: list[str] | None = None) -> dict[str, dict]:
     parser.add_argument(
         "--only", nargs="*", default=None, help="subset of: gymnax-cartpole " + " ".join(envs_jax.FAMILIES)
     )
+    add_argument(parser)
     args = parser.parse_args(argv)
 
     cases = {"gymnax-cartpole": gymnax.make("CartPole-v1")}
@@ -105,9 +108,15 @@ def main(argv: list[str] | None = None) -> dict[str, dict]:
         if len(cases[name][0].observation_space(cases[name][1]).shape) == 3:
             results[name]["frames_per_s"] = results[name]["steps_per_s"]
         print(json.dumps(results[name]), flush=True)
+    figures: dict = {"envs": args.envs, "steps": args.steps}
     if "cartpole" in results and "gymnax-cartpole" in results:
         ratio = results["cartpole"]["steps_per_s"] / results["gymnax-cartpole"]["steps_per_s"]
         print(json.dumps({"ratio_cartpole_to_gymnax": round(ratio, 3), "target": 0.8, "ok": ratio >= 0.8}))
+        figures["ratio_cartpole_to_gymnax"] = round(ratio, 3)
+    if args.log:
+        keep = ("steps_per_s", "compile_s", "frames_per_s")
+        by_env = {name: {k: r[k] for k in keep if k in r} for name, r in results.items()}
+        append("envs.py", command(), args.log, **figures, by_env=by_env)
     return results
 
 

@@ -4,6 +4,7 @@
 
 For every (method, shape) group, XLA's memory analysis of its compiled chunk (arguments, outputs and
 temporaries); with --run, also one chunk of every group, and the process's peak resident memory.
+With `--log`, the summary line (and the largest chunk's method) is appended to benchmarks/results.jsonl.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import resource
 import time
 
 import jax
+from log import add_argument, append, command  # benchmarks/ is the script's directory
 
 import importjax
 import importjax.execution
@@ -27,6 +29,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--num-arms", type=int, default=10)
     parser.add_argument("--run", action="store_true", help="also run one chunk of every group")
+    add_argument(parser)
     args = parser.parse_args()
     options = {"num_arms": args.num_arms, "mu_max": 0.9, "mu_min": 0.1, "rho": 0.05}
     methods = PRESETS["table1"].methods
@@ -36,13 +39,14 @@ def main() -> None:
     sweep = importjax.Sweep.create(spec)
     sweep.start()
     states_bytes = sum(x.nbytes for _, run in sweep.group_runs for x in jax.tree.leaves(run.state))
-    worst = 0
+    worst, worst_method = 0, None
     for name, run in sweep.group_runs:
         started = time.perf_counter()
         compiled = run.lower().compile()
         memory = compiled.memory_analysis()
         total = memory.argument_size_in_bytes + memory.output_size_in_bytes + memory.temp_size_in_bytes
-        worst = max(worst, total)
+        if total > worst:
+            worst, worst_method = total, name
         row = {
             "method": name,
             "runs": run.num_runs,
@@ -64,10 +68,13 @@ def main() -> None:
         "runs": sum(run.num_runs for _, run in sweep.group_runs),
         "all_train_states_gib": round(states_bytes / GIB, 3),
         "largest_chunk_gib": round(worst / GIB, 3),
+        "largest_chunk_method": worst_method,
         "bound_gib": round((states_bytes + worst) / GIB, 3),  # groups run one after another
         "peak_rss_gib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20, 3),
     }
     print(json.dumps(summary), flush=True)
+    if args.log:
+        append("memory.py", command(), args.log, num_arms=args.num_arms, **summary)
 
 
 if __name__ == "__main__":

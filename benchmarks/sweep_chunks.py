@@ -4,7 +4,8 @@
         [--episodes-per-update 4] [--eval-every 10] [--eval-episodes 100] [--chunks 2]
 
 One group (one method, one configuration, `--seeds` vmapped runs) under the backend's execution policy.
-The first chunk (compile included) is timed apart from the next `--chunks`. Prints one JSON line.
+The first chunk (compile included) is timed apart from the next `--chunks`. Prints one JSON line; with
+`--log`, also appends it to benchmarks/results.jsonl.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import argparse
 import json
 import time
+
+from log import add_argument, append, command  # benchmarks/ is the script's directory
 
 from importjax.cli import parse_options
 from importjax.execution import configure_cpu_runtime
@@ -33,6 +36,7 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=10)
     parser.add_argument("--eval-episodes", type=int, default=100)
     parser.add_argument("--chunks", type=int, default=2)
+    add_argument(parser)
     args = parser.parse_args()
     configure_cpu_runtime()
     spec = SweepSpec(
@@ -58,7 +62,10 @@ def main() -> None:
     steps = env_steps(sweep) - steps_before
     row = {"env": args.env, "env_options": spec.env_options, "method": args.method, "runs": args.seeds}
     row.update(first_chunk_s=round(first, 1), timed_s=round(seconds, 1), env_steps=steps)
-    print(json.dumps({**row, "env_steps_per_s": round(steps / seconds)}), flush=True)
+    row["env_steps_per_s"] = round(steps / seconds)
+    print(json.dumps(row), flush=True)
+    if args.log:
+        append("sweep_chunks.py", command(), args.log, **row)
 
 
 if __name__ == "__main__":

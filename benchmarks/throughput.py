@@ -9,7 +9,9 @@ policy's (2 on the CPU; XLA's default is 3); `--xla-option NAME=VALUE` (repeatab
     python benchmarks/throughput.py --scenario paper-table1 [--eval-every 10] [--chunks 3]
 runs a paper table at the paper's protocol as `importjax reproduce TABLE` does (its settings one after
 another, the quick grid: M = 4, one configuration, 3 seeds, every learning method, a fresh persistent
-compilation cache): one JSON line per method and one for the whole, env steps/s compile excluded.
+compilation cache): one JSON line per method, per setting and for the whole, env steps/s compile excluded.
+With `--log`, each scenario's line (or, for paper-*, the whole table's, with its methods and settings in
+`by_method` and `by_setting`) is appended to benchmarks/results.jsonl.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import time
 
 import jax
 import jax.numpy as jnp
+from log import add_argument, append, command  # benchmarks/ is the script's directory
 
 import importjax
 from importjax.config import Shape, stack_hparams
@@ -198,6 +201,7 @@ def main() -> None:
     parser.add_argument(
         "--xla-option", type=parse_compiler_option, action="append", default=[], help="xla_NAME=VALUE"
     )
+    add_argument(parser)
     args = parser.parse_args()
     policy = ExecutionPolicy.for_backend()
     if args.concurrent_groups is not None:
@@ -213,14 +217,33 @@ def main() -> None:
         cache = tempfile.mkdtemp(prefix="importjax-bench-cache-")  # cold, as a first reproduction is
         jax.config.update("jax_compilation_cache_dir", cache)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-        for row in measure_preset(args.scenario, args.eval_every or 10, args.chunks, policy, args.methods):
+        rows = measure_preset(args.scenario, args.eval_every or 10, args.chunks, policy, args.methods)
+        for row in rows:
             print(json.dumps(row), flush=True)
+        if args.log:
+            append("throughput.py", command(), args.log, **preset_summary(rows, args.chunks))
         return
     for scenario in SCENARIOS if args.scenario == "all" else [args.scenario]:
         row = measure(
             scenario, args.envs, args.runs, args.updates, args.eval_every or 40, policy, args.direct
         )
         print(json.dumps(row), flush=True)
+        if args.log:
+            append("throughput.py", command(), args.log, **row)
+
+
+def preset_summary(rows: list[dict], chunks: int) -> dict:
+    """One log row for a paper table: the whole table's figures, the methods' and the settings' beside."""
+    whole = next(r for r in rows if r["method"] == "all" and "setting" not in r)
+    by_method = {
+        r["method"]: {k: r[k] for k in ("env_steps_per_busy_s", "busy_s", "max_compile_s")}
+        for r in rows
+        if r["method"] != "all"
+    }
+    by_setting = {
+        r["setting"]: {k: r[k] for k in ("env_steps_per_s", "wall_s")} for r in rows if "setting" in r
+    }
+    return {**whole, "chunks": chunks, "by_method": by_method, "by_setting": by_setting}
 
 
 if __name__ == "__main__":
