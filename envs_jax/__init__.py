@@ -11,6 +11,7 @@ from envs_jax.bandit import Bandit
 from envs_jax.cartpole import CartPole, CartPoleTask
 from envs_jax.core import POOL_SIZE, SPLITS, TaskEnvironment, TaskOptionError
 from envs_jax.domains import Domain, DomainError
+from envs_jax.halfcheetah_dir import HalfCheetahDir
 from envs_jax.halfcheetah_vel import HalfCheetahVel
 from envs_jax.maze2d import Maze2d
 from envs_jax.maze3d import Maze3d, save_frame
@@ -25,6 +26,7 @@ FAMILIES: dict[str, type[TaskEnvironment]] = {
     "maze3d": Maze3d,
     "pendulum": Pendulum,
     "halfcheetah-vel": HalfCheetahVel,
+    "halfcheetah-dir": HalfCheetahDir,
 }
 
 

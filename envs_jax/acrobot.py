@@ -1,7 +1,9 @@
 """Acrobot-v1 (gymnasium's "book" equations, RK4, dt = 0.2) with physics set by μ_t ∈ [-1, 1]^7.
 
 LINK_LENGTH_1 = 1 + 0.5μ0, LINK_LENGTH_2 = 1 + 0.5μ1, LINK_MASS_1 = 1 + 0.5μ2, LINK_MASS_2 = 1 + 0.5μ3,
-MAX_VEL_1 = 4π + πμ4, MAX_VEL_2 = 9π + 2πμ5; μ6 > 0 inverts the torques. As in gymnasium, the centres
+MAX_VEL_1 = 4π + πμ4, MAX_VEL_2 = 9π + 2πμ5; μ6 > s(1 − s) inverts the torques, s being `task_scale`
+(μ > 0 at s = 1; a fraction s / 2 of the tasks in between; none at s = 0: see `core.inverted`), so every
+parameter approaches gymnasium's Acrobot-v1 continuously as s goes to 0. As in gymnasium, the centres
 of mass (0.5), moments of inertia (1) and LINK_LENGTH_2's absence from the equations are kept.
 """
 
@@ -43,8 +45,8 @@ class AcrobotParams(environment.EnvParams):
     task_scale: float = 1.0  # μ = task_scale · draw (0: gymnasium's Acrobot-v1 physics, μ = 0)
 
 
-def physics(mu: jax.Array) -> dict[str, jax.Array]:
-    """gymnasium's Acrobot attributes for a normalised task μ."""
+def physics(mu: jax.Array, task_scale: jax.Array = 1.0) -> dict[str, jax.Array]:
+    """gymnasium's Acrobot attributes for a normalised task μ drawn at `task_scale`."""
     return {
         "link_length_1": 1.0 + 0.5 * mu[0],
         "link_length_2": 1.0 + 0.5 * mu[1],
@@ -52,7 +54,7 @@ def physics(mu: jax.Array) -> dict[str, jax.Array]:
         "link_mass_2": 1.0 + 0.5 * mu[3],
         "max_vel_1": 4 * math.pi + math.pi * mu[4],
         "max_vel_2": 9 * math.pi + 2 * math.pi * mu[5],
-        "torque_sign": jnp.where(mu[6] > 0, -1.0, 1.0),
+        "torque_sign": jnp.where(core.inverted(mu[6], task_scale), -1.0, 1.0),
     }
 
 
@@ -122,7 +124,7 @@ class Acrobot(core.BoxTaskEnvironment):
 
     def transition_from_uniforms(self, uniforms, state, action, params):
         noise = (2.0 * uniforms[0] - 1.0) * params.torque_noise_max
-        torque = (action - 1.0) * physics(state.task)["torque_sign"] + noise
+        torque = (action - 1.0) * physics(state.task, params.task_scale)["torque_sign"] + noise
         state = acrobot_step(state, torque, state.task)
         terminated = -jnp.cos(state.joint_angle_1) - jnp.cos(state.joint_angle_2 + state.joint_angle_1) > 1.0
         return state, jnp.where(terminated, 0.0, -1.0), terminated

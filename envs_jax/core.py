@@ -70,6 +70,10 @@ class TaskEnvironment(environment.Environment):
     and those that are fields of `params_type`, which set the default params) with its allowed values.
     A family with held-out tasks defines `pool_draw`; the constructor then builds `val_pool`,
     `test_pool` and `eval_pools` (see `stack_pools`) from it.
+
+    A family whose μ enters only through the reward sets `reward_in_observation`: its state then has a
+    `last_reward` field (0 in the state a reset returns), which every step sets to the step's reward,
+    and its `get_obs` appends it with `with_previous_reward`.
     """
 
     gymnax_id: ClassVar[str]
@@ -81,6 +85,9 @@ class TaskEnvironment(environment.Environment):
     transition_uniforms: int
     # One raw val/test pool element from a key; None for families without pools.
     pool_draw: Callable[[jax.Array], Any] | None = None
+    # μ enters only through the reward: r_{t-1} is observed (a history of (a, s) alone cannot tell
+    # tasks apart). A property of the family, not an option: see halfcheetah_vel's docstring.
+    reward_in_observation: ClassVar[bool] = False
 
     def __init__(self, **param_options: Any):
         super().__init__()
@@ -127,6 +134,12 @@ class TaskEnvironment(environment.Environment):
         return None
 
     # --- shared mechanics ---------------------------------------------------------------
+    def with_previous_reward(self, obs: jax.Array, state: Any) -> jax.Array:
+        """`obs` followed by r_{t-1} (`state.last_reward`) where the family observes its reward."""
+        if not self.reward_in_observation:
+            return obs
+        return jnp.concatenate([obs, jnp.reshape(state.last_reward, (1,)).astype(obs.dtype)])
+
     @property
     def name(self) -> str:
         return self.gymnax_id
@@ -162,6 +175,8 @@ class TaskEnvironment(environment.Environment):
             uniforms, np.cumsum([self.transition_uniforms, 1, self.task_uniforms])
         )
         state, reward, terminated = self.transition_from_uniforms(dynamics, state, action, params)
+        if self.reward_in_observation:
+            state = state.replace(last_reward=reward.astype(jnp.float32))
         new_task = self.task_from_uniforms(task_uniforms, params)
         task_changed = change[0] < params.rho
         state = state.replace(
@@ -250,6 +265,15 @@ def draw_uniforms(key: jax.Array, count: int) -> jax.Array:
 def stack_pools(val_pool: Any, test_pool: Any) -> Any:
     """The val and test pools stacked along the pool axis (val first), for one gather per draw."""
     return jax.tree.map(lambda v, t: jnp.concatenate([v, t]), val_pool, test_pool)
+
+
+def inverted(component: jax.Array, task_scale: jax.Array) -> jax.Array:
+    """Whether a sign-flipping task component inverts the control, continuous in `task_scale` = s.
+
+    μ_i = s · d with d ~ U[-1, 1] inverts when d > 1 − s, i.e. μ_i > s · (1 − s): with probability s / 2,
+    exactly μ_i > 0 at s = 1 and never at s = 0 (gymnasium's physics).
+    """
+    return component > task_scale * (1.0 - task_scale)
 
 
 def uniform_index(uniform: jax.Array, size: int) -> jax.Array:

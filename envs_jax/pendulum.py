@@ -1,7 +1,9 @@
 """Pendulum-v1 (gymnasium's equations, dt = 0.05, continuous torque) with physics set by μ_t ∈ [-1, 1]^4.
 
-m = 1 + 0.5μ0 ∈ [0.5, 1.5], l = 1 + 0.5μ1 ∈ [0.5, 1.5], g = 10 + 5μ2 ∈ [5, 15]; μ3 > 0 inverts the
-torque. μ = 0 is gymnasium's Pendulum-v1 (`task_scale=0` holds it). The action is a torque in
+m = 1 + 0.5μ0 ∈ [0.5, 1.5], l = 1 + 0.5μ1 ∈ [0.5, 1.5], g = 10 + 5μ2 ∈ [5, 15]; μ3 > s(1 − s) inverts
+the torque, s being `task_scale` (μ = s · draw): half the tasks at s = 1 (μ3 > 0), a fraction s / 2 in
+between (`core.inverted`), none at s = 0, where every task is gymnasium's Pendulum-v1, so every physical
+parameter approaches gymnasium's continuously as s goes to 0. The action is a torque in
 [−2, 2] (clipped, as gymnasium does); reward −(θ² + 0.1 θ̇² + 0.001 u²) with θ normalised to [−π, π);
 episodes never terminate and are truncated at T = 200.
 """
@@ -39,13 +41,13 @@ class PendulumParams(environment.EnvParams):
     task_scale: float = 1.0  # μ = task_scale · draw (0: gymnasium's Pendulum-v1 physics, μ = 0)
 
 
-def physics(mu: jax.Array) -> dict[str, jax.Array]:
-    """gymnasium's Pendulum attributes for a normalised task μ."""
+def physics(mu: jax.Array, task_scale: jax.Array = 1.0) -> dict[str, jax.Array]:
+    """gymnasium's Pendulum attributes for a normalised task μ drawn at `task_scale`."""
     return {
         "m": 1.0 + 0.5 * mu[0],
         "l": 1.0 + 0.5 * mu[1],
         "g": 10.0 + 5.0 * mu[2],
-        "torque_sign": jnp.where(mu[3] > 0, -1.0, 1.0),
+        "torque_sign": jnp.where(core.inverted(mu[3], task_scale), -1.0, 1.0),
     }
 
 
@@ -84,7 +86,7 @@ class Pendulum(core.BoxTaskEnvironment):
         )
 
     def transition_from_uniforms(self, uniforms, state, action, params):
-        torque = jnp.reshape(action, ()) * physics(state.task)["torque_sign"]
+        torque = jnp.reshape(action, ()) * physics(state.task, params.task_scale)["torque_sign"]
         state, reward = pendulum_step(state, torque, state.task)
         return state, reward, jnp.zeros((), bool)
 

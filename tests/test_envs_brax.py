@@ -1,5 +1,5 @@
-"""halfcheetah-vel: brax's own HalfCheetah step, the velocity-target reward, and a clear refusal
-without brax."""
+"""halfcheetah-vel: brax's own HalfCheetah step, varibad's velocity-target reward, the previous reward
+in the observation, and a clear refusal without brax."""
 
 import sys
 
@@ -15,7 +15,7 @@ from envs_jax.halfcheetah_vel import target_velocity
 def test_a_step_is_braxs_halfcheetah_step_rewarded_for_the_target_velocity():
     env, params = envs_jax.make("halfcheetah-vel", rho=0.0)
     keys = jax.random.split(jax.random.PRNGKey(0), 8)
-    _, state = jax.vmap(env.reset_env, in_axes=(0, None))(keys, params)
+    first_obs, state = jax.vmap(env.reset_env, in_axes=(0, None))(keys, params)
     actions = jax.random.uniform(jax.random.PRNGKey(1), (8, 6), minval=-1.0, maxval=1.0)
 
     @jax.jit
@@ -25,8 +25,12 @@ def test_a_step_is_braxs_halfcheetah_step_rewarded_for_the_target_velocity():
         return ours, theirs
 
     (obs, new_state, reward, terminated, info), brax_next = both(state, actions)
-    np.testing.assert_array_equal(obs, brax_next.obs)  # brax's physics and observation, unchanged
-    expected = -jnp.abs(brax_next.metrics["x_velocity"] - target_velocity(state.task.T)) - 0.1 * jnp.sum(
+    # brax's physics and observation, unchanged, then the previous reward (0 after a reset).
+    np.testing.assert_array_equal(obs[:, :17], brax_next.obs)
+    np.testing.assert_array_equal(obs[:, 17], reward)
+    np.testing.assert_array_equal(first_obs[:, 17], 0.0)
+    # varibad's HalfCheetahVel reward: control cost 0.05·|a|².
+    expected = -jnp.abs(brax_next.metrics["x_velocity"] - target_velocity(state.task.T)) - 0.05 * jnp.sum(
         actions**2, -1
     )
     np.testing.assert_allclose(reward, expected, rtol=1e-5, atol=1e-6)
@@ -37,14 +41,15 @@ def test_a_step_is_braxs_halfcheetah_step_rewarded_for_the_target_velocity():
         1
     ]
     targets = np.asarray(target_velocity(tasks.task.T))
-    assert targets.min() < 0.1 and targets.max() > 2.9 and obs.shape == (8, 17)
+    assert targets.min() < 0.1 and targets.max() > 2.9
+    assert obs.shape == (8, 18) and env.observation_space(params).shape == (18,)
 
 
-def test_without_brax_the_family_refuses_in_one_line(monkeypatch):
+@pytest.mark.parametrize("family", ["halfcheetah-vel", "halfcheetah-dir"])
+def test_without_brax_the_family_refuses_in_one_line(monkeypatch, family):
     monkeypatch.setitem(sys.modules, "brax", None)  # `import brax` now raises ImportError
     with pytest.raises(envs_jax.TaskOptionError) as refusal:
-        envs_jax.make("halfcheetah-vel")
+        envs_jax.make(family)
     assert (
-        str(refusal.value)
-        == "env: 'halfcheetah-vel' needs brax; allowed: pip install -e '.[brax]' (or '.[test]')"
+        str(refusal.value) == f"env: '{family}' needs brax; allowed: pip install -e '.[brax]' (or '.[test]')"
     )

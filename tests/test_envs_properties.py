@@ -5,7 +5,7 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import envs_jax
@@ -86,3 +86,21 @@ def test_acrobot_torque_noise(seed, noise):
     params = env.default_params.replace(torque_noise_max=noise)
     outputs = run(jax.random.PRNGKey(seed), params, jnp.zeros(STEPS, jnp.int32))
     check(env, params, outputs)
+
+
+@common
+@given(seed=seeds, scale=st.floats(0.0, 1.0), family=st.sampled_from(["pendulum", "acrobot"]))
+@example(seed=0, scale=1.0, family="pendulum")
+@example(seed=0, scale=0.0, family="acrobot")
+def test_torque_inversion_fades_with_task_scale(seed, scale, family):
+    """A fraction task_scale / 2 of the tasks invert the torque: μ_i > 0 at 1, none at 0."""
+    env, params = envs_jax.make(family, task_scale=scale)
+    module, index = {"pendulum": (envs_jax.pendulum, 3), "acrobot": (envs_jax.acrobot, 6)}[family]
+    keys = jax.random.split(jax.random.PRNGKey(seed), 2000)
+    tasks = jax.vmap(env.reset_env, in_axes=(0, None))(keys, params)[1].task
+    inverted = np.asarray(jax.vmap(module.physics, in_axes=(0, None))(tasks, scale)["torque_sign"]) < 0
+    if scale == 1.0:
+        np.testing.assert_array_equal(inverted, np.asarray(tasks[:, index]) > 0)
+    if scale == 0.0:
+        assert not inverted.any()
+    assert abs(inverted.mean() - scale / 2) < 0.05
