@@ -23,13 +23,14 @@ import time
 import jax
 import jax.numpy as jnp
 from log import add_argument, append, command  # benchmarks/ is the script's directory
+from xla_options import parse_compiler_option, with_compiler_options
 
 import importjax
-import importjax.networks as networks
-from importjax.execution import ExecutionPolicy, configure_cpu_runtime, parse_compiler_option
-from importjax.presets import PRESETS
-from importjax.spec import FIELD_DOMAINS
-from importjax.train import Trainer
+import importjax.networks.sampling as sampling
+from importjax.paper.presets import PRESETS
+from importjax.sweeps.backend import ExecutionPolicy, configure_cpu_runtime
+from importjax.sweeps.spec import FIELD_DOMAINS
+from importjax.systems.train import Trainer
 
 
 def main() -> None:
@@ -47,7 +48,7 @@ def main() -> None:
     add_argument(parser)
     args = parser.parse_args()
     if args.belief == "mean":  # not a sampler: the Beta's mean in its place, to measure the sampler's cost
-        networks.Beta._sample_n = lambda self, key, n: jnp.broadcast_to(self.mean(), (n, *self.batch_shape))
+        sampling.Beta._sample_n = lambda self, key, n: jnp.broadcast_to(self.mean(), (n, *self.batch_shape))
     if args.evaluation == "off":  # a constant in its place, to measure the evaluation's share
         Trainer.evaluate = lambda self, params, hparams, key: (jnp.zeros(()), jnp.zeros(()))
     if args.threefry_lowering == "unrolled":  # jax's lowering for other platforms, registered for the CPU
@@ -61,7 +62,7 @@ def main() -> None:
     methods = args.methods or [m for m in preset.methods if importjax.METHODS[m].learns]
     _, grid = preset.budget("quick")
     options = dict(args.xla_option)
-    policy = ExecutionPolicy.for_backend().with_compiler_options(options)
+    policy = with_compiler_options(ExecutionPolicy.for_backend(), options)
     rows = []
     for setting in preset.settings[: args.settings]:
         spec = importjax.SweepSpec(

@@ -101,7 +101,7 @@ def conv_in_scan(rows: list[dict]) -> str:
     return (
         f"In `lax.scan` XLA's CPU convolution gradient is slow (jax-ml/jax#12868): {r['updates']} encoder "
         f"updates took {xla['scan_s']} s in a scan, {xla['separate_s']} s as separate calls, "
-        f"{patches['scan_s']} s in a scan with `networks.conv_as_patches`, which the encoder uses "
+        f"{patches['scan_s']} s in a scan with `networks.layers.conv_as_patches`, which the encoder uses "
         f"({cite(r)})."
     )
 

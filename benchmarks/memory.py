@@ -18,14 +18,14 @@ import jax
 from log import add_argument, append, command  # benchmarks/ is the script's directory
 
 import importjax
-import importjax.execution
-from importjax.presets import PAPER_GRID, PRESETS
+from importjax.paper.presets import PAPER_GRID, PRESETS
+from importjax.sweeps.backend import configure_cpu_runtime
 
 GIB = 2**30
 
 
 def main() -> None:
-    importjax.execution.configure_cpu_runtime()
+    configure_cpu_runtime()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--num-arms", type=int, default=10)
     parser.add_argument("--run", action="store_true", help="also run one chunk of every group")

@@ -15,7 +15,7 @@ import jax
 from log import add_argument, append, command  # benchmarks/ is the script's directory
 from throughput import measure
 
-from importjax.execution import ExecutionPolicy, configure_cpu_runtime
+from importjax.sweeps.backend import ExecutionPolicy, configure_cpu_runtime
 
 POINT_FIELDS = (
     "envs_per_update",

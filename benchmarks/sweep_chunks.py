@@ -16,10 +16,10 @@ import time
 
 from log import add_argument, append, command  # benchmarks/ is the script's directory
 
-from importjax.cli import parse_options
-from importjax.execution import configure_cpu_runtime
-from importjax.spec import SweepSpec
-from importjax.sweeps import Sweep
+from importjax.cli.main import parse_options
+from importjax.sweeps.backend import configure_cpu_runtime
+from importjax.sweeps.spec import SweepSpec
+from importjax.sweeps.sweep import Sweep
 
 
 def env_steps(sweep: Sweep) -> int:

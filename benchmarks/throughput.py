@@ -26,15 +26,17 @@ import time
 import jax
 import jax.numpy as jnp
 from log import add_argument, append, command  # benchmarks/ is the script's directory
+from xla_options import parse_compiler_option, with_compiler_options
 
 import importjax
-from importjax.config import Shape, stack_hparams
-from importjax.execution import ExecutionPolicy, configure_cpu_runtime, init_runs, parse_compiler_option
-from importjax.methods import METHODS
-from importjax.presets import PRESETS
-from importjax.problems import make_problem
-from importjax.spec import FIELD_DOMAINS
-from importjax.train import Trainer
+from importjax.paper.presets import PRESETS
+from importjax.sweeps.backend import ExecutionPolicy, configure_cpu_runtime
+from importjax.sweeps.execution import init_runs
+from importjax.sweeps.spec import FIELD_DOMAINS
+from importjax.systems.config import Shape, stack_hparams
+from importjax.systems.methods import METHODS
+from importjax.systems.problems import make_problem
+from importjax.systems.train import Trainer
 
 SCENARIOS = {
     "bandit": ("bandit", {"num_arms": 10}, "import", 32),
@@ -207,8 +209,8 @@ def main() -> None:
     if args.concurrent_groups is not None:
         policy = dataclasses.replace(policy, concurrent_groups=args.concurrent_groups)
     if args.optimization_level is not None:
-        policy = policy.with_compiler_options({"xla_backend_optimization_level": args.optimization_level})
-    policy = policy.with_compiler_options(dict(args.xla_option))
+        policy = with_compiler_options(policy, {"xla_backend_optimization_level": args.optimization_level})
+    policy = with_compiler_options(policy, dict(args.xla_option))
     if args.scenario in PAPER_SCENARIOS:
         learning = [m for m in PRESETS[PAPER_SCENARIOS[args.scenario]].methods if importjax.METHODS[m].learns]
         unknown = sorted(set(args.methods or []) - set(learning))

@@ -1,7 +1,7 @@
 """An ablation of IMPORT: the shared policy head φ trained by π_μ alone (term A stops at φ).
 
     python experiments/head_ablation.py sweep --methods import-head-from-informed [SWEEP OPTIONS]
-    python experiments/head_ablation.py experiments/informed_curve.py RUN_DIR COPIES_DIR
+    python experiments/head_ablation.py experiments/maze_outcomes.py RUN_DIR
 
 Registers the method `import-head-from-informed`, then runs importjax's CLI with the arguments given
 (`sweep`, `resume`, `report`), or, where the first argument is a script, that script. The method is

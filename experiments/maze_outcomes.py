@@ -24,10 +24,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs_jax.core import TEST
-from importjax.io.report import method_label, write_atomic
+from importjax.io.directory import RunDirectory
+from importjax.io.files import write_atomic
+from importjax.io.report import method_label
+from importjax.io.runner import results_so_far
 from importjax.systems.rollout import rollout
-from importjax.io.directory import read_spec, restore_partial
-from importjax.sweeps.sweep import Sweep
 
 
 def outcomes(run, episodes: int, informed: bool = False) -> np.ndarray:
@@ -70,9 +71,10 @@ def main() -> None:
     parser.add_argument("--policy", choices=["test", "informed"], default="test")
     parser.add_argument("--per-seed", action="store_true", help="a row per seed under each method's mean")
     args = parser.parse_args()
-    sweep = Sweep.create(read_spec(args.run_dir))
-    restore_partial(args.run_dir, sweep)
-    result = sweep.result()
+    result = results_so_far(RunDirectory.load(args.run_dir))
+    if result is None:
+        raise SystemExit(f"maze_outcomes.py: error: {args.run_dir} holds no checkpoint")
+    sweep = result.sweep
     rows = [
         "| method | right goal | wrong goal | time out | saw the sign | runs |",
         "|---|---|---|---|---|---|",

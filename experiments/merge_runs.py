@@ -1,8 +1,8 @@
 """One table and one figure for methods trained in separate runs of one env:
 `python experiments/merge_runs.py OUT DIR...` writes OUT/table.md, OUT/curves.png and OUT/sources.md,
-and the merged OUT/summary.json and OUT/curves.csv that `import_cells.py` reads.
+and the merged OUT/summary.json and OUT/curves.npz.
 
-Each DIR is a finished run directory (summary.json, curves.csv) of the same env and options; each
+Each DIR is a finished run directory (summary.json, curves.npz) of the same env and options; each
 method is taken from the one DIR that trained it. Every method keeps its own selected configuration
 and its own budget: the figure's x axis reaches the longest one, and sources.md lists each method's
 directory and budget.
@@ -18,58 +18,70 @@ refused.
 """
 
 import argparse
-import json
+import dataclasses
 from pathlib import Path
 
-from importjax.io.report import (
-    curves_csv,
-    method_label,
-    plot_curves,
-    read_curves,
-    results_title,
-    table_markdown,
-    write_atomic,
-    write_json,
-)
-from importjax.sweeps.results import SweepResult, config_label, method_result_from_rows
+import numpy as np
+
+from importjax.io.curves import read_curves, write_curves
+from importjax.io.files import write_atomic, write_json
+from importjax.io.report import method_label, plot_curves, results_title, table_markdown
+from importjax.io.summary import read_summary
+from importjax.sweeps.results import MethodResult, SweepResult, config_label
 
 
-def until(directory: Path, part: dict, rows: list[dict], env_steps: int) -> tuple[dict, list[dict]]:
-    """A run's summary and curve rows as if it had stopped at its first evaluation at or past
-    `env_steps` env steps."""
-    stops: dict[tuple, float] = {}
-    for row in rows:
-        run = (row["method"], row["config"], row["seed"])
-        past = row["env_steps"] if row["env_steps"] >= env_steps else float("inf")
-        stops[run] = min(stops.get(run, past), past)
-    for (method, config, seed), stop in stops.items():
-        if stop == float("inf"):
-            raise SystemExit(
-                f"merge_runs.py: error: {directory}: {method} seed {seed} ({config}) has not reached "
-                f"--until {env_steps:,} env steps"
-            )
-    rows = [row for row in rows if row["env_steps"] <= stops[row["method"], row["config"], row["seed"]]]
-    methods = {}
-    for method, entry in part["methods"].items():
-        diverged = {config_label(config) for config in entry["diverged_configs"]}
-        methods[method] = method_result_from_rows(method, rows, part["num_seeds"], diverged)
-    return SweepResult(part["env"], env_steps, part["num_seeds"], methods).summary(), rows
+def until(directory: Path, result: MethodResult, env_steps: int) -> MethodResult:
+    """A method's records as if each run had stopped at its first evaluation at or past `env_steps`."""
+    past = result.valid & (result.env_steps >= env_steps)
+    short = np.argwhere(result.valid.any(-1) & ~past.any(-1))
+    if len(short):
+        (c, s) = short[0]
+        label = config_label(result.configs[c])
+        raise SystemExit(
+            f"merge_runs.py: error: {directory}: {result.method} seed {s} ({label}) has not reached "
+            f"--until {env_steps:,} env steps"
+        )
+    stop = np.where(past, result.env_steps, np.inf).min(-1, keepdims=True)
+    return dataclasses.replace(result, valid=result.valid & (result.env_steps <= stop))
+
+
+def pooled(first: MethodResult, second: MethodResult) -> MethodResult:
+    """One method's configurations from two runs side by side (evaluations padded to the longer)."""
+    width = max(first.valid.shape[-1], second.valid.shape[-1])
+
+    def padded(array: np.ndarray) -> np.ndarray:
+        return np.pad(array, [(0, 0), (0, 0), (0, width - array.shape[-1])])
+
+    fields = {
+        f: np.concatenate([padded(getattr(first, f)), padded(getattr(second, f))])
+        for f in ("env_steps", "val_return", "test_return", "valid")
+    }
+    diverged = np.concatenate([first.diverged, second.diverged])
+    return MethodResult(first.method, [*first.configs, *second.configs], diverged=diverged, **fields)
+
+
+def reselected(summary: dict, methods: dict[str, MethodResult], names: set[str], env_steps: int) -> None:
+    """Make the paper's selection again for `names`, in place."""
+    chosen = {name: methods[name] for name in names}
+    again = SweepResult(summary["env"], env_steps, summary["num_seeds"], chosen).summary()["methods"]
+    summary["methods"].update(again)
 
 
 def merge(
     directories: list[Path], env_steps: int | None = None, pool: bool = False
-) -> tuple[dict, list[dict], list[str]]:
-    """The merged summary, curve rows and one sources line per method and directory; refuses mixed
-    envs, and a method trained in two of the directories unless `pool`."""
+) -> tuple[dict, dict[str, MethodResult], list[str]]:
+    """The merged summary, records and one sources line per method and directory; refuses mixed envs,
+    and a method trained in two of the directories unless `pool`."""
     summary: dict | None = None
-    rows: list[dict] = []
+    methods: dict[str, MethodResult] = {}
     sources: list[str] = []
-    pooled: set[str] = set()
+    pooled_names: set[str] = set()
     for directory in directories:
-        part = json.loads((directory / "summary.json").read_text())
-        part_rows = read_curves(directory / "curves.csv")
+        part, records = read_summary(directory / "summary.json"), read_curves(directory / "curves.npz")
         if env_steps is not None:
-            part, part_rows = until(directory, part, part_rows, env_steps)
+            records = {name: until(directory, result, env_steps) for name, result in records.items()}
+            part = {**part, "total_env_steps": env_steps}
+            reselected(part, records, set(records), env_steps)
         if summary is None:
             summary = {**part, "methods": {}}
         elif part["env"] != summary["env"]:
@@ -78,30 +90,24 @@ def merge(
             if method in summary["methods"]:
                 if not pool:
                     raise SystemExit(f"merge_runs.py: error: {directory}: {method!r} is in two directories")
-                seen = {row["config"] for row in rows if row["method"] == method}
-                shared = seen & {row["config"] for row in part_rows if row["method"] == method}
+                seen = {config_label(c) for c in methods[method].configs}
+                shared = seen & {config_label(c) for c in records[method].configs}
                 if shared:
                     raise SystemExit(
                         f"merge_runs.py: error: {directory}: {method!r} configuration {sorted(shared)[0]} "
                         "is in two directories"
                     )
-                pooled.add(method)
-                diverged = summary["methods"][method]["diverged_configs"] + entry["diverged_configs"]
-                entry = {**entry, "diverged_configs": diverged}
+                pooled_names.add(method)
+                methods[method] = pooled(methods[method], records[method])
+            else:
+                methods[method] = records[method]
             summary["methods"][method] = entry
             sources.append(f"| {method_label(method)} | `{directory}` | {part['total_env_steps']:,} |")
         summary["total_env_steps"] = max(summary["total_env_steps"], part["total_env_steps"])
         summary["num_seeds"] = max(summary["num_seeds"], part["num_seeds"])
-        rows += part_rows
-    if pooled:
-        methods = {}
-        for method, entry in summary["methods"].items():
-            if method in pooled:
-                diverged = {config_label(config) for config in entry["diverged_configs"]}
-                methods[method] = method_result_from_rows(method, rows, summary["num_seeds"], diverged)
-        reselected = SweepResult(summary["env"], summary["total_env_steps"], summary["num_seeds"], methods)
-        summary["methods"].update(reselected.summary()["methods"])
-    return summary, rows, sources
+    if pooled_names:
+        reselected(summary, methods, pooled_names, summary["total_env_steps"])
+    return summary, methods, sources
 
 
 def main() -> None:
@@ -113,15 +119,15 @@ def main() -> None:
         "--pool", action="store_true", help="select again over a method's configurations in all DIRs"
     )
     args = parser.parse_args()
-    summary, rows, sources = merge(args.directories, args.until, args.pool)
-    title = results_title(summary, rows)
+    summary, methods, sources = merge(args.directories, args.until, args.pool)
+    title = results_title(summary, methods)
     if args.until is not None:
         title += f", at {args.until:,} env steps per run"
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(args.out / "summary.json", summary)
-    write_atomic(args.out / "curves.csv", curves_csv(rows))
+    write_curves(args.out / "curves.npz", methods)
     write_atomic(args.out / "table.md", table_markdown({title: summary}))
-    plot_curves(args.out / "curves.png", summary, rows, title)
+    plot_curves(args.out / "curves.png", summary, methods, title)
     header = "| method | run directory | env steps per run |\n|---|---|---|\n"
     write_atomic(args.out / "sources.md", header + "\n".join(sources) + "\n")
     print((args.out / "table.md").read_text(), end="")

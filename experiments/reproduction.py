@@ -1,5 +1,5 @@
 """REPRODUCTION.md and each results directory's README.md, written from the committed results alone
-(summary.json, table.md, config.json), the paper's values in `importjax.presets` and the facts of
+(summary.json, table.md, config.json), the paper's values in `importjax.paper.presets` and the facts of
 `experiments/reproduction.toml`. No curves are read, so it runs in seconds and writes the same bytes.
 
     python experiments/reproduction.py                # writes REPRODUCTION.md
@@ -33,7 +33,7 @@ from reproduction_data import (  # noqa: E402
 )
 from reproduction_dirs import readme, table  # noqa: E402
 
-from importjax.presets import PRESETS  # noqa: E402
+from importjax.paper.presets import PRESETS  # noqa: E402
 
 
 def fmt(c: tuple[float, float]) -> str:

@@ -23,7 +23,9 @@ def test_the_head_follows_the_action_space():
         action_head(spaces.Box(0.0, 1.0, (2, 2)))
     for family in envs_jax.FAMILIES:
         head = make_problem(family).action_head
-        assert isinstance(head, Gaussian if family in ("pendulum", "halfcheetah-vel") else Categorical)
+        assert isinstance(
+            head, Gaussian if family in ("pendulum", "halfcheetah-vel", "halfcheetah-dir") else Categorical
+        )
 
 
 def test_gaussian_samples_log_probs_and_clipping():

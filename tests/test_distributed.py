@@ -167,9 +167,7 @@ def test_group_options_from_flags_or_variables():
     flags = ["sweep", "--process-id=1", "--num-processes", "2", "--coordinator-address", "h1:99"]
     assert group_from_argv(flags, environ) == ProcessGroup("h1:99", 2, 1)
     assert group_from_argv(["sweep", "--seeds", "3"], {}) is None
-    assert (
-        group_from_argv(["report", "--num-processes", "2"], environ) is None
-    )  # not a training command
+    assert group_from_argv(["report", "--num-processes", "2"], environ) is None  # not a training command
     assert group_from_argv(["sweep", "--help", "--num-processes", "2"], {}) is None
     assert group_from_argv(["sweep", "--distributed"], {}) == ProcessGroup()  # jax detects the group
     partial = group_from_argv(["sweep", "--distributed"], {"JAX_COORDINATOR_ADDRESS": "h0:1"})

@@ -19,7 +19,7 @@ FAMILIES = list(envs_jax.FAMILIES)
 # brax compiles (and in eager mode runs) halfcheetah's step slowly: these cases run with -m slow, and
 # tests/test_envs_brax.py checks its step against brax's in the default suite.
 FAMILIES_BRAX_SLOW = [
-    pytest.param(family, marks=pytest.mark.slow) if family == "halfcheetah-vel" else family
+    pytest.param(family, marks=pytest.mark.slow) if family.startswith("halfcheetah") else family
     for family in FAMILIES
 ]
 SPLITS = ("train", "val", "test")
@@ -32,6 +32,7 @@ GYMNAX_IDS = {
     "maze3d": "Maze3d-importjax",
     "pendulum": "Pendulum-importjax",
     "halfcheetah-vel": "HalfCheetahVel-importjax",
+    "halfcheetah-dir": "HalfCheetahDir-importjax",
 }
 
 
@@ -165,6 +166,7 @@ def test_task_change_rate_equals_rho(family):
     same = {
         "maze2d": 0.5,
         "maze3d": 0.5,
+        "halfcheetah-dir": 0.5,  # a redraw of ±1 repeats the direction half the time
         "cartpole-task": 1 / env.num_train_tasks if family == "cartpole-task" else 0.0,
     }
     for i, rho in enumerate(RHOS):
@@ -415,6 +417,7 @@ def test_gymnax_make_and_step_api(family):
         "maze3d": 100,
         "pendulum": 200,
         "halfcheetah-vel": 200,
+        "halfcheetah-dir": 200,
     }
     assert expected_T[family] == T
     obs, new_state, reward, terminated, truncated, info = env.step(

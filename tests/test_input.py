@@ -180,23 +180,24 @@ def fail_after(chunks: int):
     return progress
 
 
-def tiny_sweep(total_env_steps: int) -> tuple[Sweep, dict]:
+def tiny_sweep(total_env_steps: int, out: Path) -> tuple[Sweep, Path, dict]:
+    """`run_sweep`'s sweep, directory and config of a tiny run."""
     spec = SweepSpec("bandit", TINY_ENV, ("import",), 2, total_env_steps, TINY_GRID, 5, 10, 1)
-    return Sweep.create(spec), {"command": "sweep", **spec.to_json()}
+    return Sweep.create(spec), out, {"command": "sweep", **spec.to_json()}
 
 
 def test_a_failure_before_the_first_checkpoint_leaves_nothing(tmp_path):
     out = tmp_path / "deep" / "run"
     options = RunOptions(checkpoint_every=2, progress=fail_after(1))  # fails after chunk 1, unsaved
     with pytest.raises(RuntimeError, match="injected"):
-        run_sweep(*tiny_sweep(400), out, options=options)
+        run_sweep(*tiny_sweep(400, out), options=options)
     assert not list(tmp_path.iterdir())
 
 
 def test_a_failure_later_leaves_a_run_that_resume_finishes(tmp_path, capsys):
     out = tmp_path / "run"
     with pytest.raises(RuntimeError, match="injected"):
-        run_sweep(*tiny_sweep(800), out, options=RunOptions(progress=fail_after(2)))
+        run_sweep(*tiny_sweep(800, out), options=RunOptions(progress=fail_after(2)))
     assert f"continue with: importjax resume {out}" in capsys.readouterr().err
     assert (out / "config.json").is_file() and not (out / "summary.json").exists()
     main(["resume", str(out), "--quiet"])
@@ -231,7 +232,7 @@ def test_a_damaged_config_json_is_named_and_nothing_changes(tmp_path, capsys, da
     before = snapshot(out)
     for argv in (["resume", str(out)], ["report", str(out)]):
         refused(capsys, argv, "config.json")
-    refused(capsys, ["plot", str(out)], "config.json" if damage[0] != "{" else "no results yet")
+    refused(capsys, ["plot", str(out)], "config.json")
     refused(capsys, ["sweep", "--quiet", "--out", str(out), "--resume", *TINY], "config.json")
     assert snapshot(out) == before
 
@@ -258,7 +259,7 @@ def test_damaged_results_and_foreign_checkpoints_are_named_and_nothing_changes(t
         ("summary.json", '{"schema": 1, "methods": {"rnn": {}}}'),
         ("summary.json", json.dumps(no_env)),
         ("summary.json", json.dumps(text_mean)),
-        ("curves.csv", "method,seed\nimport,x\n"),
+        ("curves.npz", "PK not a zip"),
     ]
     for name, damage in damaged:
         kept = (done / name).read_bytes()
@@ -329,7 +330,8 @@ def test_a_reproduction_that_fails_before_its_first_checkpoint_leaves_nothing(tm
         run_sweep(sweep, directory, config, resume, options)
 
     with pytest.raises(RuntimeError, match="injected"):
-        reproduce(Reproduction("maze2d-a", "3200", 1, eval_episodes=10), out, False, run_setting=run_setting)
+        reproduction = Reproduction("maze2d-a", "3200", 1, eval_episodes=10, eval_every=1)  # 4 chunks
+        reproduce(reproduction, out, False, run_setting=run_setting)
     assert not out.exists()
 
 

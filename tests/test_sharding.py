@@ -13,7 +13,8 @@ result = importjax.sweep(
     total_env_steps=2000, grid={"episodes_per_update": [4], "hidden_size": [8], "task_embedding_size": [4]},
     eval_every=5, eval_episodes=10, evals_per_chunk=2,
 )
-print(json.dumps({"devices": jax.device_count(), "summary": result.summary(), "curves": hashlib.sha256(curves_bytes(result.methods)).hexdigest()}))
+curves = hashlib.sha256(curves_bytes(result.methods)).hexdigest()
+print(json.dumps({"devices": jax.device_count(), "summary": result.summary(), "curves": curves}))
 """
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import orbax.checkpoint as ocp
 
-from importjax.io.files import RunDirectoryError
+from importjax.io.files import RunDirectoryError, reason
 from importjax.sweeps.distributed import barrier, primary
 from importjax.sweeps.sweep import Sweep
 
@@ -48,7 +48,7 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool
     """
     states, _ = sweep.state_tree()  # the live (freshly initialised) states give the structure
     steps = sorted(manager.all_steps(), reverse=True)
-    reason = ""
+    why = ""
     for index, step in enumerate(steps):
         try:
             _check_like(_states_metadata(Path(manager.directory) / str(step)), states)
@@ -61,11 +61,9 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool
                 ),
             )
         except Exception as error:  # noqa: BLE001 - any unreadable checkpoint falls back to an older one
-            reason = reason(error)
+            why = reason(error)
             if step != steps[-1]:
-                print(
-                    f"checkpoint {step} unreadable ({reason}); falling back to an older one", file=sys.stderr
-                )
+                print(f"checkpoint {step} unreadable ({why}); falling back to an older one", file=sys.stderr)
             continue
         sweep.load_state_tree(restored["states"], restored["records"])
         if set_aside and index:
@@ -73,7 +71,7 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool
         return int(restored["progress"]["chunk"])
     if steps:
         raise RunDirectoryError(
-            f"{manager.directory}: no checkpoint matches this sweep ({reason}); allowed: checkpoints of the "
+            f"{manager.directory}: no checkpoint matches this sweep ({why}); allowed: checkpoints of the "
             "sweep in config.json"
         )
     return 0

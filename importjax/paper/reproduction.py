@@ -119,7 +119,15 @@ def reproduce(
 
 
 def render_reproduction(run: RunDirectory) -> str:
-    """table.md of a reproduction directory from its settings' summary.json files, beside the paper."""
+    """Write and return table.md of a reproduction directory (`reproduction_table`)."""
+    table = reproduction_table(run)
+    if primary():
+        write_atomic(run.path / "table.md", table)
+    return table
+
+
+def reproduction_table(run: RunDirectory) -> str:
+    """A reproduction's table.md: its settings' summary.json files, beside the paper."""
     preset = PRESETS[run.config["preset"]]
     summaries, paper = {}, {}
     for setting in preset.settings:
@@ -127,7 +135,4 @@ def render_reproduction(run: RunDirectory) -> str:
         if path.is_file():
             summaries[setting.name] = read_summary(path)
             paper[setting.name] = setting.paper
-    table = table_markdown(summaries, paper if any(paper.values()) else None, preset.title)
-    if primary():
-        write_atomic(run.path / "table.md", table)
-    return table
+    return table_markdown(summaries, paper if any(paper.values()) else None, preset.title)

@@ -32,6 +32,7 @@ FAMILY_DEFAULTS = {
     "maze3d": FamilyDefaults("Bernoulli", "reinforce", 16, 8),
     "pendulum": FamilyDefaults("Normal", "a2c", 32, 32),  # not in the paper: acrobot's choices, smaller
     "halfcheetah-vel": FamilyDefaults("Normal", "a2c", 64, 64),  # not in the paper: acrobot's choices
+    "halfcheetah-dir": FamilyDefaults("Bernoulli", "a2c", 64, 64),  # not in the paper: μ = ±1, as the mazes'
 }
 
 
