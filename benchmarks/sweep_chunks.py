@@ -16,7 +16,7 @@ import time
 
 from log import add_argument, append, command  # benchmarks/ is the script's directory
 
-from importjax.cli.main import parse_options
+from importjax.cli.flags import parse_options
 from importjax.sweeps.backend import configure_cpu_runtime
 from importjax.sweeps.spec import SweepSpec
 from importjax.sweeps.sweep import Sweep

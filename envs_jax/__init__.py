@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import importlib
+import importlib.metadata
+from collections.abc import Mapping
 from typing import Any
 
 import gymnax
@@ -30,21 +33,60 @@ FAMILIES: dict[str, type[TaskEnvironment]] = {
 }
 
 
-def make(name: str, /, **options: Any) -> tuple[TaskEnvironment, Any]:
-    """Build a family by name: returns (env, params); shape options go to the constructor."""
+# What a learner takes from a family by default, for families registered with some (`register`).
+DEFAULTS: dict[str, dict[str, Any]] = {}
+PLUGINS = "importjax.envs"  # the entry-point group of families in other packages
+
+
+def register(
+    name: str, environment_class: type[TaskEnvironment], defaults: Mapping[str, Any] | None = None
+) -> None:
+    """Make a `TaskEnvironment` subclass a family: `make(name)`, the CLI's `--env name`, and gymnax's
+    `gymnax.make(environment_class.gymnax_id)` build it. `defaults` are what a learner takes from it
+    unless a sweep says otherwise (importjax reads `belief_kind`, `algorithm`, `hidden_size`,
+    `task_embedding_size`)."""
+    if not (isinstance(environment_class, type) and issubclass(environment_class, TaskEnvironment)):
+        raise TaskOptionError(f"env: {environment_class!r} for {name!r}; allowed: a TaskEnvironment subclass")
+    if FAMILIES.get(name, environment_class) is not environment_class:
+        raise TaskOptionError(f"env: {name!r} is {FAMILIES[name].__name__}'s name; allowed: a new name")
+    FAMILIES[name] = environment_class
+    DEFAULTS[name] = dict(defaults or {})
+    gymnax_id = getattr(environment_class, "gymnax_id", None)
+    if gymnax_id and gymnax_id not in gymnax.registered_envs:
+        gymnax.register(gymnax_id, environment_class)
+
+
+def family(name: str) -> type[TaskEnvironment]:
+    """The family called `name`: registered, found in the `importjax.envs` entry points (loading it
+    registers it), or `package.module:Class`, imported and registered under that name."""
     if name not in FAMILIES:
-        raise TaskOptionError(f"env: got {name!r}, allowed: {', '.join(FAMILIES)}")
-    env = FAMILIES[name](**FAMILIES[name].check_options(options))
+        plugins = {entry.name: entry for entry in importlib.metadata.entry_points(group=PLUGINS)}
+        if name in plugins:
+            loaded = plugins[name].load()
+            if name not in FAMILIES:  # an entry point may name the class, or a module that registers it
+                register(name, loaded)
+        elif ":" in name:
+            module, _, attribute = name.partition(":")
+            try:
+                register(name, getattr(importlib.import_module(module), attribute))
+            except (ImportError, AttributeError) as error:
+                raise TaskOptionError(
+                    f"env: {name!r} cannot be imported ({error}); allowed: package.module:Class"
+                ) from None
+    if name not in FAMILIES:
+        raise TaskOptionError(f"env: got {name!r}, allowed: {', '.join(FAMILIES)}, or package.module:Class")
+    return FAMILIES[name]
+
+
+def make(name: str, /, **options: Any) -> tuple[TaskEnvironment, Any]:
+    """Build a family by name (see `family`): returns (env, params); shape options go to the constructor."""
+    cls = family(name)
+    env = cls(**cls.check_options(options))
     return env, env.default_params
 
 
-def _register() -> None:
-    for cls in FAMILIES.values():
-        if cls.gymnax_id not in gymnax.registered_envs:
-            gymnax.register(cls.gymnax_id, cls)
-
-
-_register()
+for _name, _cls in list(FAMILIES.items()):
+    register(_name, _cls)
 
 __all__ = [
     "FAMILIES",
@@ -54,7 +96,9 @@ __all__ = [
     "SPLITS",
     "TaskEnvironment",
     "TaskOptionError",
+    "family",
     "make",
+    "register",
     "save_frame",
     *[c.__name__ for c in FAMILIES.values()],
 ]

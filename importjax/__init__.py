@@ -22,8 +22,11 @@ _EXPORTS = {
     "SweepSpec": "importjax.sweeps.spec",
     "Sweep": "importjax.sweeps.sweep",
     "SweepResult": "importjax.sweeps.results",
-    "sweep": "importjax.sweeps.sweep",
+    "sweep": "importjax.io.runner",
+    "RunOptions": "importjax.io.runner",
     "RunDirectory": "importjax.io.directory",
+    "load": "importjax.io.trained",
+    "TrainedPolicy": "importjax.io.trained",
 }
 __all__ = ["__version__", *sorted(_EXPORTS)]
 

@@ -14,8 +14,10 @@ import pytest
 from importjax.cli.main import enable_compilation_cache, main
 from importjax.cli.monitor import ProgressBar
 from importjax.io.curves import read_curves
+from importjax.io.directory import RunDirectory
 from importjax.io.runner import RunOptions, run_sweep
 from importjax.paper.presets import PRESETS
+from importjax.paper.reproduction import Reproduction, reproduce
 from importjax.sweeps.spec import SweepSpec
 from importjax.sweeps.sweep import Sweep
 
@@ -305,19 +307,18 @@ def test_a_reproduction_resumes_with_the_grid_it_began_with(tmp_path, monkeypatc
     without a well-formed grid is refused in one line."""
     grids = []
 
-    def begin_setting(sweep, directory, config, resume, flags, title, hint):  # plans, records, trains nothing
+    def begin_setting(sweep, directory, config, resume, options):  # plans, records, trains nothing
         grids.append(sweep.spec.to_json()["grid"])
         directory.mkdir(exist_ok=True)
         (directory / "config.json").write_text(json.dumps(config))
 
-    monkeypatch.setattr("importjax.cli.main._run", begin_setting)
     out = tmp_path / "maze"
-    main(["reproduce", "maze2d-a", "--budget", "3200", "--seeds", "1", "--out", str(out), "--quiet"])
+    reproduce(Reproduction("maze2d-a", "3200", 1), out, False, run_setting=begin_setting)
     began = json.loads((out / "config.json").read_text())["grid"]
     assert began == PRESETS["maze2d-a"].budget("3200")[1] == grids[0]
     changed = dataclasses.replace(PRESETS["maze2d-a"], quick_grid={"lr": [1e-4], "episodes_per_update": [4]})
     monkeypatch.setitem(PRESETS, "maze2d-a", changed)
-    main(["resume", str(out), "--quiet"])
+    reproduce(Reproduction.of(RunDirectory.load(out)), out, True, run_setting=begin_setting)
     assert grids == [began] * 2
     config = json.loads((out / "config.json").read_text())
     for grid in (None, "lr=1e-3"):

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import tomllib
+from pathlib import Path
 from typing import Annotated, Any
 
 import tyro
 
-from importjax.sweeps.spec import SweepError
+from importjax.sweeps.spec import SPEC_DEFAULTS, SweepError, SweepSpec
 
 LIST_FLAGS = ("--methods", "--grid", "--env-option")  # flags taking several values
 
@@ -22,7 +25,9 @@ class RunFlags:
     quiet: bool = False
     """no progress bar"""
     tensorboard: bool = False
-    """also log scalars per method, configuration and seed to OUT/tensorboard (the tensorboard extra)"""
+    """also log every run's returns and diagnostics to OUT/tensorboard (the tensorboard extra)"""
+    wandb: bool = False
+    """also log them to Weights & Biases, offline in OUT/wandb unless WANDB_MODE is set (the wandb extra)"""
 
 
 Run = Annotated[RunFlags, tyro.conf.OmitArgPrefixes]
@@ -84,3 +89,45 @@ def one_line(usage_error: str) -> str:
     end = next((i for i in range(start, len(body)) if not body[i]), len(body))
     message = " ".join(body[start:end]) or title  # the first paragraph, however the box wrapped it
     return f"importjax: error: {message} (see importjax --help)"
+
+
+def read_spec_file(path: Path) -> dict[str, Any]:
+    """A sweep spec's fields from a .json, .toml or .yaml file, or one line naming the file."""
+    suffix = path.suffix.lower()
+    try:
+        text = path.read_text()
+        if suffix == ".json":
+            document = json.loads(text)
+        elif suffix == ".toml":
+            document = tomllib.loads(text)
+        elif suffix in (".yaml", ".yml"):
+            try:
+                import yaml
+            except ImportError:
+                raise SweepError(
+                    f"--config: {path} is YAML; allowed: pip install pyyaml, or a .json or .toml"
+                ) from None
+            document = yaml.safe_load(text)
+        else:
+            raise SweepError(f"--config: got {str(path)!r}, allowed: a .json, .toml or .yaml file")
+    except (OSError, UnicodeDecodeError, ValueError) as error:  # the parsers' errors are ValueErrors
+        text = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise SweepError(f"--config: {path}: unreadable ({text}); allowed: a sweep spec file") from None
+    if not isinstance(document, dict):
+        raise SweepError(
+            f"--config: {path} holds a {type(document).__name__}; allowed: a table of spec fields"
+        )
+    return document
+
+
+def spec_from_file(path: Path, flags: dict[str, Any]) -> SweepSpec:
+    """The spec in `path`; the spec flags (`flags`) must keep their defaults beside it."""
+    given = sorted(k for k, v in flags.items() if v != SPEC_DEFAULTS[k])
+    if given:
+        flag = "--" + given[0].replace("_", "-").replace("env-options", "env-option")
+        raise SweepError(f"--config: given with {flag}; allowed: the spec in the file, or flags alone")
+    document = read_spec_file(path)
+    unknown = sorted(set(document) - set(SPEC_DEFAULTS))
+    if unknown:
+        raise SweepError(f"--config: {path} names {unknown[0]!r}; allowed: {', '.join(SPEC_DEFAULTS)}")
+    return SweepSpec.from_json(document)

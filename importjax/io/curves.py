@@ -3,7 +3,10 @@
 The file holds, for each method M (in `methods`, the sweep's order): `M.configs`, the configuration
 labels (`config_label`, once each); `M.env_steps` (int32), `M.val_return` and `M.test_return`
 (float32) and `M.valid` (bool), each of shape (C, S, E), where an evaluation that a run did not make
-is not valid; and `M.diverged` (C, S). A zip of deflated .npy files (numpy's npz), read by `np.load`.
+is not valid; `M.diagnostics.NAME` (float32, C × S × E) for each training diagnostic of the records
+(`train.EvalRecord.diagnostics`: the loss terms, `loss`, `grad_norm`, `entropy`, `critic_loss`,
+`train_return`, `informed_train_return`, `informed_val_return`, as the method has them; NaN where a
+run made no update); and `M.diverged` (C, S). A zip of deflated .npy files (numpy's npz), read by `np.load`.
 """
 
 from __future__ import annotations
@@ -28,13 +31,14 @@ def packed(result: MethodResult) -> dict[str, np.ndarray]:
     order = np.argsort(~valid, axis=-1, kind="stable")  # valid evaluations first, in their order
     width = int(valid.sum(-1).max(initial=0))
     kept = np.take_along_axis(valid, order, -1)[..., :width]
-    return {
-        # What a run did not evaluate is 0, whatever the slot held.
-        field: np.where(
-            kept, np.take_along_axis(np.asarray(getattr(result, field)), order, -1)[..., :width], 0
-        ).astype(dtype)
-        for field, dtype in RECORDS.items()
-    }
+
+    def front(array: np.ndarray, empty: float) -> np.ndarray:  # what a run did not evaluate: `empty`
+        return np.where(kept, np.take_along_axis(np.asarray(array), order, -1)[..., :width], empty)
+
+    arrays = {field: front(getattr(result, field), 0).astype(dtype) for field, dtype in RECORDS.items()}
+    for name, values in result.diagnostics.items():
+        arrays[f"diagnostics.{name}"] = front(values, np.nan).astype(np.float32)
+    return arrays
 
 
 def curves_bytes(methods: dict[str, MethodResult]) -> bytes:
@@ -72,8 +76,12 @@ def read_curves(path: Path) -> dict[str, MethodResult]:
                     f: data[f"{name}.{f}"].astype(float) for f in ("env_steps", "val_return", "test_return")
                 }
                 records["valid"] = data[f"{name}.valid"].astype(bool)
+                prefix = f"{name}.diagnostics."
+                diagnostics = {key[len(prefix) :]: data[key] for key in data.files if key.startswith(prefix)}
                 diverged = data[f"{name}.diverged"].astype(bool)
-                methods[name] = MethodResult(name, configs, diverged=diverged, **records)
+                methods[name] = MethodResult(
+                    name, configs, diverged=diverged, diagnostics=diagnostics, **records
+                )
     except (OSError, KeyError, ValueError, zipfile.BadZipFile) as error:
         raise RunDirectoryError(
             f"{path}: unreadable ({reason(error)}); allowed: a curves.npz importjax wrote"

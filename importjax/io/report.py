@@ -58,25 +58,38 @@ def table_markdown(
     return "\n".join(line for line in lines if line != "") + "\n"
 
 
+def metric_values(result: MethodResult, metric: str) -> np.ndarray | None:
+    """(C, S, E) values of `metric`: `test_return`, `val_return` or a diagnostic; None if it has none."""
+    if metric in ("test_return", "val_return"):
+        return getattr(result, metric)
+    return result.diagnostics.get(metric)
+
+
+def metrics(methods: dict[str, MethodResult]) -> list[str]:
+    """Every metric the records hold."""
+    return ["test_return", "val_return", *sorted({m for r in methods.values() for m in r.diagnostics})]
+
+
 def best_curves(
-    summary: dict[str, Any], methods: dict[str, MethodResult]
+    summary: dict[str, Any], methods: dict[str, MethodResult], metric: str = "test_return"
 ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Per method, its selected config's test curve: (env_steps grid, mean, std) over seeds, each seed
-    smoothed with a window of 11 and interpolated onto a common env-step grid."""
+    """Per method, its selected config's curve of `metric`: (env_steps grid, mean, std) over seeds, each
+    seed smoothed with a window of 11 and interpolated onto a common env-step grid."""
     curves = {}
     for method, entry in summary["methods"].items():
         result = methods.get(method)
-        if entry["best_config"] is None or result is None:
+        if entry["best_config"] is None or result is None or metric_values(result, metric) is None:
             continue
         labels = [config_label(c) for c in result.configs]
         label = config_label(entry["best_config"])
         if label not in labels:
             continue
         c = labels.index(label)
+        values = metric_values(result, metric)
         series = [
-            np.stack([result.env_steps[c, s][valid], result.test_return[c, s][valid]], 1)
+            np.stack([result.env_steps[c, s][keep], values[c, s][keep]], 1)
             for s, valid in enumerate(result.valid[c])
-            if valid.any()
+            if (keep := valid & np.isfinite(values[c, s])).any()
         ]
         if not series:
             continue
@@ -93,21 +106,22 @@ def best_curves(
 
 
 def plot_curves(
-    path: Path, summary: dict[str, Any], methods: dict[str, MethodResult], title: str = ""
-) -> None:
-    """curves.png: test return vs env steps, mean ± std over seeds, one line per method."""
+    path: Path, summary: dict[str, Any], methods: dict[str, MethodResult], title: str = "",
+    metric: str = "test_return",
+) -> None:  # fmt: skip
+    """curves.png: `metric` (the test return) vs env steps, mean ± std over seeds, one line per method."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
-    for method, (x, mean, std) in best_curves(summary, methods).items():
+    for method, (x, mean, std) in best_curves(summary, methods, metric).items():
         style = "--" if method in METHODS and METHODS[method].reference else "-"
         (line,) = ax.plot(x, mean, style, label=method_label(method))
         ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("environment steps")
-    ax.set_ylabel("test return")
+    ax.set_ylabel(metric.replace("_", " "))
     ax.set_title(title or summary["env"].get("name", ""))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

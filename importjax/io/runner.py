@@ -6,17 +6,26 @@ import contextlib
 import dataclasses
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from importjax.io.checkpoints import checkpoint_manager, restore_latest, save_checkpoint
-from importjax.io.directory import CONFIG_FILE, RunDirectory, apply_extension, new_directory
+from importjax.io.directory import (
+    CONFIG_FILE,
+    RunDirectory,
+    apply_extension,
+    check_new,
+    check_resumable,
+    new_directory,
+    sweep_config,
+)
 from importjax.io.files import write_json
 from importjax.io.report import write_results
 from importjax.sweeps.backend import Watchdog, stall_seconds
 from importjax.sweeps.distributed import PeerWatch, barrier, collective, multiprocess, peer_seconds, primary
 from importjax.sweeps.results import SweepResult
+from importjax.sweeps.spec import SPEC_DEFAULTS, SweepSpec
 from importjax.sweeps.sweep import Sweep
 
 Callback = Callable[[Sweep, int, float], None]  # (sweep, chunks done, seconds since the first chunk)
@@ -130,3 +139,61 @@ def results_so_far(run: RunDirectory) -> SweepResult | None:
         return sweep.result() if restore_latest(manager, sweep) else None
     finally:
         manager.close()
+
+
+def sweep(
+    env: str = SPEC_DEFAULTS["env"],
+    env_options: dict[str, Any] | None = None,
+    methods: Sequence[str] = SPEC_DEFAULTS["methods"],
+    seeds: int = SPEC_DEFAULTS["seeds"],
+    total_env_steps: int = SPEC_DEFAULTS["total_env_steps"],
+    grid: dict[str, Sequence[float]] | None = None,
+    eval_every: int | None = SPEC_DEFAULTS["eval_every"],
+    eval_episodes: int = SPEC_DEFAULTS["eval_episodes"],
+    evals_per_chunk: int = SPEC_DEFAULTS["evals_per_chunk"],
+    algorithm: str | None = SPEC_DEFAULTS["algorithm"],
+    out: str | Path | None = None,
+    resume: bool = False,
+    options: RunOptions = RunOptions(),
+    on_chunk: Callable[[Sweep], None] | None = None,
+) -> SweepResult | None:
+    """Train and evaluate `methods` on `env` over `seeds` × `grid`, and select as the paper does.
+
+    The arguments are those of `SweepSpec` (validated before anything compiles, one-line `SweepError`
+    otherwise), with the same defaults as `importjax sweep`. Each (method, shape) group compiles once;
+    its (config, seed) runs train side by side. With `out`, the run is written to that directory as
+    the CLI writes it (config.json, checkpoints, the writer's lock, results files), and `resume`
+    continues it there; `options` say how (`RunOptions`). `on_chunk` is called after every chunk.
+    """
+    spec = SweepSpec(
+        env=env,
+        env_options=env_options or {},
+        methods=tuple(methods),
+        seeds=seeds,
+        total_env_steps=total_env_steps,
+        grid=grid or {},
+        eval_every=eval_every,
+        eval_episodes=eval_episodes,
+        evals_per_chunk=evals_per_chunk,
+        algorithm=algorithm,
+    )
+    if out is None:
+        run = Sweep.create(spec)
+        run.start()
+        while not run.done:
+            run.step()
+            if on_chunk is not None:
+                on_chunk(run)
+        return run.result()
+    config = sweep_config(spec, command="sweep")
+    out = check_resumable(out, config).path if resume else check_new(out)
+    if on_chunk is not None:
+        progress = options.progress
+
+        def options_progress(sweep: Sweep, chunk: int, elapsed: float) -> None:
+            if progress is not None:
+                progress(sweep, chunk, elapsed)
+            on_chunk(sweep)
+
+        options = dataclasses.replace(options, progress=options_progress)
+    return run_sweep(Sweep.create(spec), out, config, resume, options)

@@ -166,10 +166,9 @@ class GroupRun:
         """All records so far as (runs, E) arrays."""
         if not self.records:
             runs = padded_size(self.num_runs)
-            return EvalRecord(*(np.zeros((runs, 0), t) for t in (np.int32, np.float32, np.float32, bool)))
-        return EvalRecord(
-            *(np.concatenate([getattr(r, f) for r in self.records], 1) for f in EvalRecord._fields)
-        )
+            empty = (np.zeros((runs, 0), t) for t in (np.int32, np.float32, np.float32, bool))
+            return EvalRecord(*empty, diagnostics={})
+        return jax.tree.map(lambda *records: np.concatenate(records, 1), *self.records)
 
 
 def build_group_runs(

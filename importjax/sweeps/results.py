@@ -23,6 +23,8 @@ class MethodResult:
     test_return: np.ndarray
     valid: np.ndarray
     diverged: np.ndarray  # (C, S)
+    # (C, S, E) per diagnostic (`train.EvalRecord.diagnostics`); NaN where a run made no update.
+    diagnostics: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
     def selection(self) -> Selection:
         return select(self.val_return, self.test_return, self.valid, self.diverged)
@@ -95,6 +97,8 @@ def method_result(
     num_evals = max(record.env_steps.shape[1] for _, record, _ in groups)
     shape = (len(configs), seeds, num_evals)
     arrays = {f: np.zeros(shape) for f in ("env_steps", "val_return", "test_return")}
+    names = sorted({key for _, record, _ in groups for key in record.diagnostics})
+    diagnostics = {key: np.full(shape, np.nan, np.float32) for key in names}
     valid = np.zeros(shape, bool)
     diverged = np.zeros((len(configs), seeds), bool)
     for config_indices, record, group_diverged in groups:
@@ -103,6 +107,10 @@ def method_result(
             rows = slice(j * seeds, (j + 1) * seeds)
             for f in arrays:
                 arrays[f][c, :, :e] = getattr(record, f)[rows]
+            for key, values in record.diagnostics.items():
+                diagnostics[key][c, :, :e] = values[rows]
             valid[c, :, :e] = record.valid[rows]
             diverged[c] = group_diverged[rows]
-    return MethodResult(name, list(configs), valid=valid, diverged=diverged, **arrays)
+    return MethodResult(
+        name, list(configs), valid=valid, diverged=diverged, diagnostics=diagnostics, **arrays
+    )

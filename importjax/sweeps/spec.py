@@ -64,7 +64,7 @@ class SweepSpec:
     env_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     methods: tuple[str, ...] = ("import", "rnn")
     seeds: int = 3
-    total_env_steps: int = 10**6
+    total_env_steps: int = 300_000
     grid: Mapping[str, tuple[float, ...]] = dataclasses.field(default_factory=dict)
     eval_every: int | None = None  # updates between evaluations; None: about 40 evaluations per run
     eval_episodes: int = 100  # validation and test episodes per evaluation
@@ -124,3 +124,10 @@ class SweepSpec:
         ones take their defaults (config files written before they existed)."""
         fields = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: v for k, v in document.items() if k in fields})
+
+
+# Every field's default, declared once by the dataclass: `importjax.sweep` and `importjax sweep` share them.
+SPEC_DEFAULTS: dict[str, Any] = {
+    f.name: f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+    for f in dataclasses.fields(SweepSpec)
+}

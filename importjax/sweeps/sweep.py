@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
-from collections.abc import Callable, Sequence
 from typing import Any
 
 import jax
@@ -20,11 +19,9 @@ from importjax.sweeps.execution import GroupRun, build_group_runs
 from importjax.sweeps.plan import MethodPlan, plan
 from importjax.sweeps.resources import check_memory as check_plan_memory
 from importjax.sweeps.results import SweepResult, method_result
-from importjax.sweeps.spec import SweepError, SweepSpec
+from importjax.sweeps.spec import SweepSpec
 from importjax.systems.problems import Problem
 from importjax.systems.train import EvalRecord, RunState
-
-__all__ = ["Sweep", "SweepError", "SweepResult", "SweepSpec", "sweep"]
 
 
 @dataclasses.dataclass(eq=False)
@@ -138,7 +135,7 @@ class Sweep:
             state = states[f"{i}-{name}"]
             budget = jax.device_put(run.state.env_step_budget, state.env_step_budget.sharding)
             run.state = state.replace(env_step_budget=budget)
-            run.records = [EvalRecord(**{f: np.asarray(v) for f, v in records[f"{i}-{name}"].items()})]
+            run.records = [EvalRecord(**jax.tree.map(np.asarray, records[f"{i}-{name}"]))]
             run.collect()
 
     def result(self) -> SweepResult:
@@ -151,43 +148,3 @@ class Sweep:
             methods[name] = method_result(name, method_plan.configs, groups, self.spec.seeds)
         env = {"name": self.spec.env, **self.spec.env_options}
         return SweepResult(env, self.spec.total_env_steps, self.spec.seeds, methods, sweep=self)
-
-
-def sweep(
-    env: str,
-    env_options: dict[str, Any] | None = None,
-    methods: Sequence[str] = ("import", "rnn"),
-    seeds: int = 3,
-    total_env_steps: int = 10**6,
-    grid: dict[str, Sequence[float]] | None = None,
-    eval_every: int | None = None,
-    eval_episodes: int = 100,
-    evals_per_chunk: int = 5,
-    algorithm: str | None = None,
-    on_chunk: Callable[[Sweep], None] | None = None,
-) -> SweepResult:
-    """Train and evaluate `methods` on `env` over `seeds` × `grid`, and select as the paper does.
-
-    The arguments are those of `SweepSpec` (validated before anything compiles, `SweepError` or
-    `envs_jax.TaskOptionError` otherwise). Each (method, shape) group compiles once; its (config, seed)
-    runs train side by side. `on_chunk` is called after every chunk.
-    """
-    spec = SweepSpec(
-        env=env,
-        env_options=env_options or {},
-        methods=tuple(methods),
-        seeds=seeds,
-        total_env_steps=total_env_steps,
-        grid=grid or {},
-        eval_every=eval_every,
-        eval_episodes=eval_episodes,
-        evals_per_chunk=evals_per_chunk,
-        algorithm=algorithm,
-    )
-    run = Sweep.create(spec)
-    run.start()
-    while not run.done:
-        run.step()
-        if on_chunk is not None:
-            on_chunk(run)
-    return run.result()

@@ -6,10 +6,14 @@ paper's Algorithm 2.
 
 from __future__ import annotations
 
+import dataclasses
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 
 from importjax.networks.actions import ActionHead
+from importjax.systems.config import HParams
 from importjax.systems.rollout import Trajectory
 
 
@@ -44,31 +48,42 @@ def episode_mean(per_step: jax.Array, trajectory: Trajectory) -> jax.Array:
     return jnp.sum(per_step * trajectory.alive) / trajectory.num_episodes
 
 
-def policy_gradient_loss(
-    trajectory: Trajectory,
-    gamma: jax.Array,
-    entropy_coef: jax.Array,
-    critic_coef: jax.Array,
-    use_critic: bool,
-    reward_scale: jax.Array | float,
-    action_head: ActionHead,
-    pg_weight: jax.Array | float = 1.0,
-    return_steps: int = 0,
-) -> jax.Array:
-    """A2C (advantage = return − V, entropy bonus, critic loss) or REINFORCE (no critic).
+class PolicyGradientLoss(NamedTuple):
+    """A buffer's policy-gradient loss and what it is made of (the last two for diagnostics)."""
+
+    total: jax.Array
+    entropy: jax.Array  # the policy's entropy, mean per step
+    critic_loss: jax.Array  # (return − V)², summed over an episode's steps, mean over episodes (0: none)
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyGradient:
+    """A2C (advantage = return − V, entropy bonus, critic loss) or REINFORCE (no critic) on a buffer.
 
     Returns are Monte-Carlo (`return_steps` 0), or L-step (`l_step_returns`) under A2C, of the rewards
     × `reward_scale` (the critic learns values in those units)."""
-    trajectory = trajectory._replace(rewards=trajectory.rewards * reward_scale)
-    if return_steps and use_critic:
-        returns = l_step_returns(trajectory, gamma, return_steps)
-    else:
-        returns = discounted_returns(trajectory, gamma)
-    baseline = trajectory.values if use_critic else jnp.zeros_like(returns)
-    advantage = jax.lax.stop_gradient(returns - baseline)
-    policy = action_head.distribution(trajectory.policy_outputs)
-    loss = -pg_weight * episode_mean(policy.log_prob(trajectory.actions) * advantage, trajectory)
-    loss -= entropy_coef * episode_mean(policy.entropy(), trajectory)
-    if use_critic:
-        loss += critic_coef * episode_mean((returns - trajectory.values) ** 2, trajectory)
-    return loss
+
+    action_head: ActionHead
+    use_critic: bool
+    return_steps: int = 0
+
+    def __call__(
+        self, trajectory: Trajectory, hparams: HParams, pg_weight: jax.Array | float = 1.0
+    ) -> PolicyGradientLoss:
+        trajectory = trajectory._replace(rewards=trajectory.rewards * hparams.reward_scale)
+        if self.return_steps and self.use_critic:
+            returns = l_step_returns(trajectory, hparams.gamma, self.return_steps)
+        else:
+            returns = discounted_returns(trajectory, hparams.gamma)
+        baseline = trajectory.values if self.use_critic else jnp.zeros_like(returns)
+        advantage = jax.lax.stop_gradient(returns - baseline)
+        policy = self.action_head.distribution(trajectory.policy_outputs)
+        entropy = policy.entropy()
+        loss = -pg_weight * episode_mean(policy.log_prob(trajectory.actions) * advantage, trajectory)
+        loss -= hparams.entropy_coef * episode_mean(entropy, trajectory)
+        critic_loss = jnp.zeros(())
+        if self.use_critic:
+            critic_loss = episode_mean((returns - trajectory.values) ** 2, trajectory)
+            loss += hparams.critic_coef * critic_loss
+        steps = jnp.maximum(trajectory.alive.sum(), 1)
+        return PolicyGradientLoss(loss, jnp.sum(entropy * trajectory.alive) / steps, critic_loss)

@@ -36,6 +36,30 @@ FAMILY_DEFAULTS = {
 }
 
 
+# A family registered without defaults (`envs_jax.register`): a real-valued μ, A2C, the paper's mid size.
+GENERIC = FamilyDefaults("Normal", "a2c", 32, 32)
+
+
+def family_defaults(family: str) -> FamilyDefaults:
+    """The paper's choices for its families; a registered family's own (`envs_jax.register`) over the
+    generic ones otherwise (unknown keys refused in one line)."""
+    if family in FAMILY_DEFAULTS:
+        return FAMILY_DEFAULTS[family]
+    given = envs_jax.DEFAULTS.get(family, {})
+    fields = {f.name for f in dataclasses.fields(FamilyDefaults)}
+    for key in given:
+        if key not in fields:
+            raise envs_jax.TaskOptionError(
+                f"env: {family!r}'s defaults name {key!r}; allowed: {', '.join(sorted(fields))}"
+            )
+    defaults = dataclasses.replace(GENERIC, **given)
+    if defaults.algorithm not in ALGORITHMS:
+        raise envs_jax.TaskOptionError(
+            f"env: {family!r}'s algorithm is {defaults.algorithm!r}; allowed: {', '.join(ALGORITHMS)}"
+        )
+    return defaults
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Problem:
     """An environment with its training params, the family's defaults and the training algorithm."""
@@ -84,7 +108,7 @@ def make_problem(family: str, options: dict[str, Any] | None = None, algorithm: 
             "split: chosen by the protocol (train to learn, val and test to evaluate); allowed: leave it out"
         )
     env, params = envs_jax.make(family, **options)
-    defaults = FAMILY_DEFAULTS[family]
+    defaults = family_defaults(family)
     return Problem(
         family, env, params, defaults, int(params.max_steps_in_episode), algorithm or defaults.algorithm
     )

@@ -48,6 +48,9 @@ class EvalRecord(NamedTuple):
     val_return: jax.Array
     test_return: jax.Array
     valid: jax.Array  # the run was still training (within budget, finite) during this period
+    # Means over the period's updates (NaN if none): each loss term, `loss`, `grad_norm` and the
+    # method's `LossInfo.diagnostics`; and `informed_val_return`, π_μ's return on the validation pool.
+    diagnostics: dict[str, jax.Array]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -92,56 +95,100 @@ class Trainer:
         returns = trajectory.episode_returns()
         return returns[:n].mean(), returns[n:].mean()
 
-    def update(self, state: RunState, hparams: HParams) -> RunState:
+    def update(self, state: RunState, hparams: HParams) -> tuple[RunState, dict[str, jax.Array], jax.Array]:
         """One gradient step on the method's summed loss terms; frozen (its key too) once over budget or
-        diverged, so a run given a larger budget later continues with the key it stopped at."""
+        diverged, so a run given a larger budget later continues with the key it stopped at. Returns the
+        state, the update's diagnostics and whether the update counted."""
         key, key_loss = jax.random.split(state.key)
 
         def total_loss(params):
-            terms, env_steps = self.method.loss_terms(params, hparams, key_loss)
-            return sum(terms.values()), env_steps
+            terms, info = self.method.loss_terms(params, hparams, key_loss)
+            return sum(terms.values()), (terms, info)
 
-        (loss, env_steps), grads = jax.value_and_grad(total_loss, has_aux=True)(state.params)
+        (loss, (terms, info)), grads = jax.value_and_grad(total_loss, has_aux=True)(state.params)
         updates, opt_state = make_optimizer(hparams.lr).update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
         active = (state.env_steps < state.env_step_budget) & ~state.diverged
-        finite = jnp.isfinite(loss) & jnp.isfinite(optax.tree.norm(grads))
+        grad_norm = optax.tree.norm(grads)
+        finite = jnp.isfinite(loss) & jnp.isfinite(grad_norm)
         keep = active & finite
-        return state.replace(
-            params=_select(keep, params, state.params),
-            opt_state=_select(keep, opt_state, state.opt_state),
-            key=jnp.where(active, key, state.key),
-            env_steps=state.env_steps + jnp.where(active, env_steps, 0),
-            updates=state.updates + active,
-            diverged=state.diverged | (active & ~finite),
+        env_steps = info.env_steps
+        diagnostics = {**terms, "loss": loss, "grad_norm": grad_norm, **info.diagnostics}
+        return (
+            state.replace(
+                params=_select(keep, params, state.params),
+                opt_state=_select(keep, opt_state, state.opt_state),
+                key=jnp.where(active, key, state.key),
+                env_steps=state.env_steps + jnp.where(active, env_steps, 0),
+                updates=state.updates + active,
+                diverged=state.diverged | (active & ~finite),
+            ),
+            diagnostics,
+            keep,
         )
 
     def training(self, state: RunState) -> jax.Array:
         """The run is within budget and finite: the evaluation after its next updates counts."""
         return (state.env_steps < state.env_step_budget) & ~state.diverged
 
-    def evaluation(self, state: RunState, hparams: HParams, valid: jax.Array) -> tuple[RunState, EvalRecord]:
+    def informed_return(self, params: Any, hparams: HParams, key: jax.Array) -> jax.Array:
+        """Mean return of π_μ on validation episodes, drawn with its own key (a diagnostic: the test-time
+        policy's evaluation keeps its draws)."""
+        problem, n = self.method.problem, self.eval_episodes
+        trajectory = evaluation_rollout(
+            problem.env,
+            problem.env_params.replace(split=jnp.full((n,), VAL)),
+            self.method.informed_policy(params),
+            jax.random.fold_in(key, 1),
+            n,
+            problem.num_steps,
+        )
+        return trajectory.episode_returns().mean()
+
+    def evaluation(
+        self, state: RunState, hparams: HParams, valid: jax.Array, diagnostics: dict[str, jax.Array]
+    ) -> tuple[RunState, EvalRecord]:
         """Evaluate, and keep the snapshot (and its test score) if validation improved."""
         val, test = self.evaluate(state.params, hparams, state.eval_key)
         val, test = (jnp.where(state.diverged, jnp.nan, x) for x in (val, test))
+        if self.method.reports_informed_return:
+            diagnostics = {
+                **diagnostics,
+                "informed_val_return": self.informed_return(state.params, hparams, state.eval_key),
+            }
         improved = valid & (val > state.best_val)
         state = state.replace(
             best_val=jnp.where(improved, val, state.best_val),
             test_at_best=jnp.where(improved, test, state.test_at_best),
             best_params=_select(improved, state.params, state.best_params),
         )
-        return state, EvalRecord(state.env_steps, val, test, valid)
+        return state, EvalRecord(state.env_steps, val, test, valid, diagnostics)
+
+    def period(self, state: RunState, hparams: HParams) -> tuple[RunState, dict[str, jax.Array]]:
+        """`eval_every` updates and the mean of their diagnostics over the updates that counted."""
+
+        def step(loop, _):
+            state, sums, counted = loop
+            state, diagnostics, kept = self.update(state, hparams)
+            sums = jax.tree.map(lambda total, x: total + jnp.where(kept, x, 0.0), sums, diagnostics)
+            return (state, sums, counted + kept), None
+
+        shapes = jax.eval_shape(lambda s: self.update(s, hparams)[1], state)
+        zeros = jax.tree.map(lambda s: jnp.zeros(s.shape, jnp.float32), shapes)
+        (state, sums, counted), _ = jax.lax.scan(
+            step, (state, zeros, jnp.zeros((), jnp.int32)), None, self.eval_every
+        )
+        return state, jax.tree.map(lambda total: jnp.where(counted > 0, total / counted, jnp.nan), sums)
 
     def chunk(self, state: RunState, hparams: HParams, num_evals: int) -> tuple[RunState, EvalRecord]:
         """`num_evals` periods of `eval_every` updates, each followed by an evaluation."""
 
         def period(state, _):
             valid = self.training(state)
+            diagnostics = {}
             if self.method.learns:
-                state = jax.lax.scan(
-                    lambda s, _: (self.update(s, hparams), None), state, None, self.eval_every
-                )[0]
-            return self.evaluation(state, hparams, valid)
+                state, diagnostics = self.period(state, hparams)
+            return self.evaluation(state, hparams, valid, diagnostics)
 
         return jax.lax.scan(period, state, None, num_evals)
 

@@ -5,18 +5,28 @@ from __future__ import annotations
 import copy
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from importjax.networks.modules import Networks, Params
 from importjax.systems.config import HParams, Shape
-from importjax.systems.losses import policy_gradient_loss
+from importjax.systems.losses import PolicyGradient, PolicyGradientLoss
 from importjax.systems.problems import Problem
 from importjax.systems.rollout import Policy, StepOutput, Trajectory, replay, rollout_together
 
 LossTerms = dict[str, jax.Array]
+
+
+class LossInfo(NamedTuple):
+    """What an update's rollouts took and showed, beside its loss terms."""
+
+    env_steps: jax.Array
+    # Per update: the test-time behaviour's policy entropy, critic loss and training return.
+    diagnostics: dict[str, jax.Array]
+
+
 # The shape keys of methods that fill a λ share of each update with π_μ's episodes (IMPORT, TS).
 INFORMED_BUFFER_SHAPE_KEYS = (
     "hidden_size",
@@ -44,6 +54,9 @@ class Method:
     # A reference rather than a test-time competitor (bandit baselines, the oracle): dashed in plots.
     reference: ClassVar[bool] = False
     families: ClassVar[tuple[str, ...] | None] = None  # None: every family
+    # Whether evaluations also report π_μ's validation return (a method that trains π_μ beside the
+    # policy it is tested with).
+    reports_informed_return: ClassVar[bool] = False
 
     def __init__(self, problem: Problem, shape: Shape, replay: bool = True):
         """`replay`: train on a replay of stop-gradient rollouts (`rollout.replay`), whose only per-step
@@ -84,8 +97,8 @@ class Method:
         return bound
 
     # --- what differs between methods ---------------------------------------------------
-    def loss_terms(self, params: Params, hparams: HParams, key: jax.Array) -> tuple[LossTerms, jax.Array]:
-        """The method's loss terms (summed for the update) and the env steps its rollouts took."""
+    def loss_terms(self, params: Params, hparams: HParams, key: jax.Array) -> tuple[LossTerms, LossInfo]:
+        """The method's loss terms (summed for the update) and what its rollouts took and showed."""
         raise NotImplementedError
 
     def test_policy(self, params: Params, hparams: HParams) -> Policy:
@@ -139,18 +152,28 @@ class Method:
             value = jnp.zeros(outputs.shape[:-1])
         return StepOutput(outputs, value, extras)
 
-    def a2c(self, trajectory: Trajectory, hparams: HParams, pg_weight: jax.Array | float = 1.0) -> jax.Array:
-        return policy_gradient_loss(
-            trajectory,
-            hparams.gamma,
-            hparams.entropy_coef,
-            hparams.critic_coef,
-            self.problem.use_critic,
-            hparams.reward_scale,
-            self.problem.action_head,
-            pg_weight,
-            self.shape.return_steps,
-        )
+    def a2c(
+        self, trajectory: Trajectory, hparams: HParams, pg_weight: jax.Array | float = 1.0
+    ) -> PolicyGradientLoss:
+        """The policy-gradient loss of a buffer (A2C, or REINFORCE where the problem has no critic)."""
+        loss = PolicyGradient(self.problem.action_head, self.problem.use_critic, self.shape.return_steps)
+        return loss(trajectory, hparams, pg_weight)
+
+    def info(
+        self, acting: Trajectory, loss: PolicyGradientLoss, informed: Trajectory | None = None
+    ) -> LossInfo:
+        """An update's env steps and diagnostics: the training return of `acting`, the buffer of the
+        behaviour the method is tested with, the entropy and critic loss of `loss`, and the return of
+        π_μ's buffer where the update has one."""
+        diagnostics = {
+            "entropy": loss.entropy,
+            "critic_loss": loss.critic_loss,
+            "train_return": acting.episode_returns().mean(),
+        }
+        if informed is None:
+            return LossInfo(acting.env_steps(), diagnostics)
+        diagnostics["informed_train_return"] = informed.episode_returns().mean()
+        return LossInfo(acting.env_steps() + informed.env_steps(), diagnostics)
 
     def history_embedding(self, params: Params, history: jax.Array) -> jax.Array:
         """The latent the policy head reads from z_t: z_t itself unless a method embeds it."""

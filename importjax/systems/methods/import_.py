@@ -21,6 +21,7 @@ class Import(Method):
     groups = ("history_encoder", "history_embedding", "task_embedding", "policy_head", "critic")
     value_keys = (*Method.value_keys, "beta")
     shape_keys = INFORMED_BUFFER_SHAPE_KEYS
+    reports_informed_return = True
 
     @property
     def latent_size(self):
@@ -36,12 +37,13 @@ class Import(Method):
         )
         task_embedding = jax.lax.stop_gradient(self.networks.apply(params, "task_embedding", history.tasks))
         distance = jnp.sum((history.extras["latent"] - task_embedding) ** 2, -1)
+        history_loss = self.a2c(history, hparams)
         terms = {
-            "history_policy_gradient": self.a2c(history, hparams),
-            "informed_policy_gradient": self.a2c(informed, hparams, pg_weight=self.shape.informed_fraction),
+            "history_policy_gradient": history_loss.total,
+            "informed_policy_gradient": self.a2c(informed, hparams, self.shape.informed_fraction).total,
             "embedding_distance": hparams.beta * episode_mean(distance, history),
         }
-        return terms, history.env_steps() + informed.env_steps()
+        return terms, self.info(history, history_loss, informed)
 
     def test_policy(self, params, hparams):
         return self.history_policy(params)

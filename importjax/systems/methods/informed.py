@@ -16,7 +16,8 @@ class Informed(Method):
 
     def loss_terms(self, params, hparams, key):
         trajectory = self.collect(self.informed_policy, params, key, self.shape.episodes_per_update)
-        return {"informed_policy_gradient": self.a2c(trajectory, hparams)}, trajectory.env_steps()
+        loss = self.a2c(trajectory, hparams)
+        return {"informed_policy_gradient": loss.total}, self.info(trajectory, loss)
 
     def test_policy(self, params, hparams):
         return self.informed_policy(params)

@@ -10,7 +10,8 @@ class RNN(Method):
 
     def loss_terms(self, params, hparams, key):
         trajectory = self.collect(self.history_policy, params, key, self.shape.episodes_per_update)
-        return {"history_policy_gradient": self.a2c(trajectory, hparams)}, trajectory.env_steps()
+        loss = self.a2c(trajectory, hparams)
+        return {"history_policy_gradient": loss.total}, self.info(trajectory, loss)
 
     def test_policy(self, params, hparams):
         return self.history_policy(params)

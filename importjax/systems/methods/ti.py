@@ -18,11 +18,12 @@ class TaskInference(Method):
         trajectory = self.collect(self.history_policy, params, key, self.shape.episodes_per_update)
         belief = self.networks.belief(params, trajectory.extras["history"])
         log_likelihood = belief.log_prob(belief_target(self.networks.belief_kind, trajectory.tasks))
+        loss = self.a2c(trajectory, hparams)
         terms = {
-            "history_policy_gradient": self.a2c(trajectory, hparams),
+            "history_policy_gradient": loss.total,
             "belief_likelihood": -hparams.beta * episode_mean(log_likelihood, trajectory),
         }
-        return terms, trajectory.env_steps()
+        return terms, self.info(trajectory, loss)
 
     def test_policy(self, params, hparams):
         return self.history_policy(params)

@@ -17,6 +17,7 @@ class ThompsonSampling(Method):
     label = "TS"
     groups = ("history_encoder", "belief", "task_embedding", "policy_head", "critic")
     shape_keys = INFORMED_BUFFER_SHAPE_KEYS
+    reports_informed_return = True
 
     @property
     def latent_size(self):
@@ -48,11 +49,12 @@ class ThompsonSampling(Method):
         )
         belief = self.networks.belief(params, sampling.extras["history"])
         log_likelihood = belief.log_prob(belief_target(self.networks.belief_kind, sampling.tasks))
+        loss = self.a2c(informed, hparams)
         terms = {
-            "informed_policy_gradient": self.a2c(informed, hparams),
+            "informed_policy_gradient": loss.total,
             "belief_likelihood": -episode_mean(log_likelihood, sampling),
         }
-        return terms, sampling.env_steps() + informed.env_steps()
+        return terms, self.info(sampling, loss, informed)  # it acts by sampling μ̃; its gradient is π_μ's
 
     def test_policy(self, params, hparams):
         return self.sampling_policy(params)
