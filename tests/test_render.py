@@ -165,3 +165,5 @@ def test_halfcheetah_page_holds_every_state_and_step(family, tmp_path):
     assert len(system["states"]["x"]) == 4 * EPISODES
     assert text.count("<tr") == 1 + 4 * EPISODES
     assert text.count("<tr class='changed'>") == int(played.task_changed.sum())
+    velocity = np.asarray(played.states.brax_state.metrics["x_velocity"])
+    assert np.all(velocity[:, 0] == 0) and np.all(velocity[:, 1:] != 0)  # each state's own metrics

@@ -39,7 +39,7 @@ def table(episodes, family: str) -> str:
     meaning = "target v* (m/s)" if family == "halfcheetah-vel" else "direction"
     rows = [
         f"<tr><th>episode</th><th>step</th><th>μ</th><th>{meaning}</th>"
-        "<th>x-velocity (m/s, at s_t)</th><th>reward</th><th></th></tr>"
+        "<th>x-velocity reaching s_t (m/s)</th><th>reward</th><th></th></tr>"
     ]
     for n in range(tasks.shape[0]):
         for t in range(tasks.shape[1]):

@@ -61,8 +61,10 @@ def collect(
             state, obs, memory, prev_action, alive = carry
             act_key, env_key = jax.random.split(key)
             action, memory = policy.act(act_key, memory, obs, prev_action)
+            # A copy of s_t's containers: brax's step updates its input state's metrics dict in place.
+            recorded = jax.tree.map(lambda leaf: leaf, state)
             next_obs, next_state, reward, done, _ = env.step_env(env_key, state, action, env_params)
-            record = (state, obs, env.task(state), action, jnp.where(alive, reward, 0.0), alive)
+            record = (recorded, obs, env.task(state), action, jnp.where(alive, reward, 0.0), alive)
             # An ended episode holds its last state: its frames repeat it, marked as over.
             keep = lambda new, old: jnp.where(alive, new, old)  # noqa: E731
             carry = (
