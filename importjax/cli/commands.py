@@ -8,9 +8,12 @@ import time
 from pathlib import Path
 from typing import Annotated
 
+import jax
 import tyro
 
+import envs_jax
 from envs_jax import FAMILIES
+from envs_jax.core import split_index
 from envs_jax.domains import describe_all
 from importjax.cli.flags import (
     Run,
@@ -23,8 +26,10 @@ from importjax.cli.group import Group, GroupFlags
 from importjax.cli.monitor import Monitor
 from importjax.io.directory import PARTIAL, RunDirectory, check_new, check_resumable, sweep_config
 from importjax.io.files import write_atomic
+from importjax.io.render import render_episodes
 from importjax.io.report import env_title, metrics, plot_curves, results_title, table_markdown, write_results
 from importjax.io.runner import RunOptions, results_so_far, run_sweep
+from importjax.io.trained import load
 from importjax.paper.presets import PRESETS
 from importjax.paper.reproduction import Reproduction, render_reproduction
 from importjax.paper.reproduction import reproduce as run_reproduction
@@ -269,3 +274,35 @@ def plot(directory: Annotated[Path, tyro.conf.Positional], metric: str = "test_r
         path = target.path / ("curves.png" if metric == "test_return" else f"curves-{metric}.png")
         plot_curves(path, summary, curves, title, metric)
         print(f"wrote {path}")
+
+
+def rollout(
+    directory: Annotated[Path, tyro.conf.Positional],
+    method: str = "import",
+    seed: int = 0,
+    config: str = "selected",
+    episodes: int = 2,
+    split: str = "test",
+    out: Path | None = None,
+) -> None:
+    """Watch a trained policy: render episodes of it to a GIF (mazes, cartpole, acrobot, pendulum), a
+    PNG strip (the bandit) or brax's HTML viewer (halfcheetah), each frame with the step, μ_t and the
+    reward, a task change marked.
+
+    Args:
+        directory: a finished (or checkpointed) sweep directory, or one setting of a reproduction.
+        method: the method whose policy acts.
+        seed: which seed's run.
+        config: "selected" (what the table reports) or a configuration's index.
+        episodes: how many episodes, one after another.
+        split: the tasks: test, val or train.
+        out: the file (default DIRECTORY/rollout-METHOD-seedS, with the family's suffix).
+    """
+    run = load(directory)
+    chosen: str | int = int(config) if config.isdigit() else config
+    policy = run.policy(method, seed, chosen)
+    env, params = envs_jax.make(run.spec.env, **run.spec.env_options)
+    params = params.replace(split=split_index(split))
+    path = out or run.path / f"rollout-{method}-seed{seed}"
+    written = render_episodes(env, params, policy, jax.random.PRNGKey(seed), episodes, path, run.spec.env)
+    print(f"wrote {written}")

@@ -30,6 +30,7 @@ COMMANDS = {
     "resume": commands.resume,
     "report": commands.report,
     "plot": commands.plot,
+    "rollout": commands.rollout,
 }
 
 

@@ -35,6 +35,11 @@ class TrainedPolicy:
     head: ActionHead
     task_dim: int
 
+    @property
+    def reads_task(self) -> bool:
+        """Whether `act` needs the true task μ_t (the informed oracle; no test-time method does)."""
+        return self.method == "informed"
+
     def initial_carry(self) -> Any:
         return jax.tree.map(lambda leaf: leaf[0], self.behaviour.initial_carry(1))
 

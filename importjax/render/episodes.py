@@ -60,7 +60,9 @@ def collect(
         def step(carry, key):
             state, obs, memory, prev_action, alive = carry
             act_key, env_key = jax.random.split(key)
-            action, memory = policy.act(act_key, memory, obs, prev_action)
+            # Only the informed oracle reads the true task (`reads_task`); every other policy must not.
+            task = {"task": env.task(state)} if getattr(policy, "reads_task", False) else {}
+            action, memory = policy.act(act_key, memory, obs, prev_action, **task)
             # A copy of s_t's containers: brax's step updates its input state's metrics dict in place.
             recorded = jax.tree.map(lambda leaf: leaf, state)
             next_obs, next_state, reward, done, _ = env.step_env(env_key, state, action, env_params)
