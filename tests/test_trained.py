@@ -1,0 +1,183 @@
+"""What a run trained, from Python as from the CLI: the run directory `importjax.sweep(out=...)` writes,
+the selected policy it loads and acts with, its diagnostics, its monitors and its spec files."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from PIL import Image
+
+import envs_jax
+import importjax
+from envs_jax.core import TEST
+from importjax.cli.main import main
+from importjax.io.curves import read_curves
+from importjax.io.runner import RunOptions
+
+from tiny import TINY_ENV, TINY_GRID
+
+# The whole validation and test pools every evaluation: a policy's recorded test return is then its
+# mean over the test pool, which a user's own loop estimates.
+SPEC = dict(
+    env="bandit", env_options=TINY_ENV, methods=("import", "rnn", "ucb"), seeds=2, total_env_steps=800,
+    grid=TINY_GRID, eval_every=5, eval_episodes=100, evals_per_chunk=2,
+)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("trained") / "run"
+    assert importjax.sweep(**SPEC, out=out, options=RunOptions(stop_after=1)) is None  # stopped
+    importjax.sweep(**SPEC, out=out, resume=True)
+    return out
+
+
+def test_the_python_api_writes_the_run_directory_the_cli_writes(run_dir, tmp_path):
+    cli = tmp_path / "cli"
+    args = ["sweep", "--env-option", *(f"{k}={v}" for k, v in TINY_ENV.items()), "--methods", "import", "rnn"]
+    args += ["ucb", "--seeds", "2", "--total-env-steps", "800", "--grid"]
+    args += [f"{k}={v[0]}" for k, v in TINY_GRID.items()]
+    args += ["--eval-every", "5", "--eval-episodes", "100", "--evals-per-chunk", "2", "--quiet"]
+    main([*args, "--out", str(cli)])
+    for name in ("summary.json", "curves.npz", "table.md"):
+        assert (run_dir / name).read_bytes() == (cli / name).read_bytes(), name  # a resume changes nothing
+    python, command = (json.loads((d / "config.json").read_text()) for d in (run_dir, cli))
+    assert python == command
+
+
+def test_the_selected_policy_reproduces_its_recorded_test_return(run_dir):
+    run = importjax.load(run_dir)
+    summary, curves = run.summary(), run.curves()
+    for method in ("import", "rnn"):
+        result = curves[method]
+        best = [
+            int(np.nanargmax(np.where(v, r, -np.inf)))
+            for v, r in zip(result.valid[0], result.val_return[0], strict=True)
+        ]
+        recorded = [result.test_return[0, s, e] for s, e in enumerate(best)]
+        evaluated = [run.evaluate(method, seed)[1] for seed in range(2)]
+        np.testing.assert_allclose(evaluated, recorded, rtol=1e-6)
+        assert np.mean(evaluated) == pytest.approx(summary["methods"][method]["test_return_mean"], rel=1e-6)
+
+
+def test_the_selected_policy_acts_in_a_plain_gymnax_loop_and_under_vmap(run_dir):
+    run = importjax.load(run_dir)
+    policy = run.policy("import", seed=1)
+    assert policy.config == run.summary()["methods"]["import"]["best_config"] and policy.seed == 1
+    env, params = envs_jax.make("bandit", **TINY_ENV)
+    params = params.replace(split=TEST)
+
+    def episode(key):
+        key, reset_key = jax.random.split(key)
+        obs, state = env.reset(reset_key, params)
+
+        def step(loop, key):
+            obs, state, carry, prev_action, total = loop
+            act_key, step_key = jax.random.split(key)
+            action, carry = policy.act(act_key, carry, obs, prev_action)
+            obs, state, reward, *_ = env.step(step_key, state, action, params)
+            return (obs, state, carry, action, total + reward), None
+
+        loop = (obs, state, policy.initial_carry(), policy.first_action(), 0.0)
+        return jax.lax.scan(step, loop, jax.random.split(key, params.max_steps_in_episode))[0][-1]
+
+    returns = np.asarray(jax.jit(jax.vmap(episode))(jax.random.split(jax.random.PRNGKey(0), 2000)))
+    recorded = run.evaluate("import", seed=1)[1]  # the mean over the 100 test tasks
+    error = np.sqrt(returns.var() / 100 + returns.var() / len(returns))
+    assert abs(returns.mean() - recorded) < 4 * error, (returns.mean(), recorded)
+    assert (
+        jnp.asarray(
+            policy.act(jax.random.PRNGKey(1), policy.initial_carry(), jnp.ones(1), policy.first_action())[0]
+        ).shape
+        == ()
+    )
+
+
+def test_the_loader_refuses_what_the_run_does_not_hold_in_one_line(run_dir):
+    run = importjax.load(run_dir)
+    for call, field in (
+        (lambda: run.policy("ti"), "method"), (lambda: run.policy("import", seed=2), "seed"),
+        (lambda: run.policy("import", config=3), "config"),
+    ):  # fmt: skip
+        with pytest.raises(importjax.SweepError, match=f"^{field}: .*allowed") as refusal:
+            call()
+        assert "\n" not in str(refusal.value)
+
+
+def test_every_record_carries_the_methods_diagnostics(run_dir, capsys):
+    curves = read_curves(run_dir / "curves.npz")
+    shared = {"loss", "grad_norm", "entropy", "critic_loss", "train_return"}
+    expected = {
+        "import": shared | {"history_policy_gradient", "informed_policy_gradient", "embedding_distance",
+                            "informed_train_return", "informed_val_return"},
+        "rnn": shared | {"history_policy_gradient"},
+        "ucb": set(),
+    }  # fmt: skip
+    for method, names in expected.items():
+        assert set(curves[method].diagnostics) == names, method
+    entropy = curves["import"].diagnostics["entropy"][curves["import"].valid]
+    assert np.all((entropy > 0) & (entropy <= np.log(TINY_ENV["num_arms"]) + 1e-6))  # nats of 3 arms
+    loss = curves["rnn"].diagnostics
+    np.testing.assert_allclose(loss["loss"], loss["history_policy_gradient"], rtol=1e-5)  # its one term
+    main(["plot", str(run_dir), "--metric", "entropy"])
+    assert (run_dir / "curves-entropy.png").stat().st_size > 0
+    with pytest.raises(SystemExit) as exit_info:
+        main(["plot", str(run_dir), "--metric", "entropie"])
+    assert exit_info.value.code == 2 and "allowed: test_return, val_return" in capsys.readouterr().err
+
+
+def test_rollout_renders_the_selected_policy(run_dir, tmp_path):
+    main(["rollout", str(run_dir), "--method", "import", "--episodes", "2", "--out", str(tmp_path / "strip")])
+    strip = Image.open(tmp_path / "strip.png")  # the bandit's adaptation strip
+    assert strip.size[0] > 100 and strip.size[1] > 100
+
+
+def scalars(directory) -> dict[str, list[int]]:
+    """Each scalar tag's steps in a TensorBoard run directory's event files (TFRecord framing)."""
+    from tensorboardX.proto.event_pb2 import Event
+
+    steps: dict[str, list[int]] = {}
+    for path in sorted(directory.glob("events.out.tfevents.*")):
+        data, at = path.read_bytes(), 0
+        while at < len(data):
+            length = int.from_bytes(data[at : at + 8], "little")
+            event = Event.FromString(data[at + 12 : at + 12 + length])
+            at += 16 + length
+            for value in event.summary.value:
+                steps.setdefault(value.tag, []).append(event.step)
+    return steps
+
+
+def test_tensorboard_and_offline_wandb_log_every_run(tmp_path, monkeypatch):
+    pytest.importorskip("wandb")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    monkeypatch.delenv("WANDB_MODE", raising=False)  # offline is the default
+    out = tmp_path / "run"
+    grid = [f"{k}={v[0]}" for k, v in TINY_GRID.items()]
+    args = ["sweep", "--env-option", *(f"{k}={v}" for k, v in TINY_ENV.items()), "--methods", "import"]
+    args += ["--seeds", "2", "--total-env-steps", "400", "--grid", *grid, "--eval-every", "5"]
+    main([*args, "--eval-episodes", "4", "--quiet", "--tensorboard", "--wandb", "--out", str(out)])
+    (label,) = [p.name for p in (out / "tensorboard" / "import").iterdir()]
+    for seed in (0, 1):
+        steps = scalars(out / "tensorboard" / "import" / label / f"seed_{seed}")
+        assert {"entropy", "grad_norm", "embedding_distance", "val_return"} <= set(steps)
+        assert steps["entropy"] == [200, 400]
+    offline = list((out / "wandb").glob("wandb/offline-run-*/run-*.wandb"))
+    assert len(offline) == 1 and offline[0].stat().st_size > 0
+
+
+def test_a_spec_file_is_what_dump_config_prints(tmp_path, capsys):
+    main(["sweep", "--env", "cartpole", "--grid", "lr=0.001,0.003", "--seeds", "2", "--dump-config"])
+    dumped = json.loads(capsys.readouterr().out)
+    (tmp_path / "spec.json").write_text(json.dumps(dumped))
+    (tmp_path / "spec.toml").write_text('env = "cartpole"\nseeds = 2\n[grid]\nlr = [0.001, 0.003]\n')
+    for name in ("spec.json", "spec.toml"):
+        main(["sweep", "--config", str(tmp_path / name), "--dump-config"])
+        assert json.loads(capsys.readouterr().out) == dumped
+    for args, field in ((["--seeds", "5"], "--seeds"), ([], "spec.yml")):
+        with pytest.raises(SystemExit) as exit_info:
+            main(["sweep", "--config", str(tmp_path / ("spec.yml" if not args else "spec.json")), *args])
+        err = capsys.readouterr().err
+        assert exit_info.value.code == 2 and field in err and len(err.strip().splitlines()) == 1
