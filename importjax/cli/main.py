@@ -27,7 +27,7 @@ from importjax.cli.flags import (
 from importjax.cli.group import Group, GroupFlags
 from importjax.cli.monitor import Monitor
 from importjax.io.directory import PARTIAL, RunDirectory, check_new, check_resumable, sweep_config
-from importjax.io.files import write_atomic
+from importjax.io.files import WRITE_FAILED_EXIT, WriteError, write_atomic
 from importjax.io.report import env_title, plot_curves, results_title, table_markdown, write_results
 from importjax.io.runner import RunOptions, results_so_far, run_sweep
 from importjax.paper.presets import PRESETS
@@ -135,8 +135,8 @@ def sweep(
     check_positive_int("--checkpoint-every", run.checkpoint_every)
     config = sweep_config(spec, command="sweep")
     if out is None:  # in a group, process 0's time names the directory of every process
-        started = str(primary_value(int(time.strftime("%Y%m%d%H%M%S"))))
-        out = Path("runs") / f"{env}-{started[:8]}-{started[8:]}"
+        started = primary_value(int(time.strftime("%Y%m%d%H%M%S")))  # runs/ENV-YYYYmmdd-HHMMSS
+        out = Path("runs") / f"{env}-{started // 10**6:08d}-{started % 10**6:06d}"
     out = check_resumable(out, config).path if resume else check_new(out)
     title = env_title({"name": env, **spec.env_options})
     _run(Sweep.create(spec), out, config, resume, run, title)
@@ -319,10 +319,11 @@ def main(argv: list[str] | None = None) -> None:
     except (DomainError, ProcessGroupError) as error:
         print(f"importjax: error: {error}", file=sys.stderr)
         exit_with(USAGE_ERROR)
-    except PeerLostError as error:
-        print(f"importjax: error: {error}; the checkpoints are kept: rerun every process with --resume",
-              file=sys.stderr)  # fmt: skip
-        exit_with(PEER_LOST_EXIT)
+    except (PeerLostError, WriteError) as error:  # exit codes: docs/architecture.md
+        print(f"importjax: error: {error}", file=sys.stderr)
+        if getattr(error, "background", False):  # Orbax's writes of the failed checkpoint print as they end
+            leave(WRITE_FAILED_EXIT)
+        exit_with(PEER_LOST_EXIT if isinstance(error, PeerLostError) else WRITE_FAILED_EXIT)
     except KeyboardInterrupt:
         print("importjax: interrupted", file=sys.stderr)
         exit_with(130)

@@ -2,79 +2,176 @@
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import shutil
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import orbax.checkpoint as ocp
 
-from importjax.io.files import RunDirectoryError, reason
-from importjax.sweeps.distributed import barrier, primary
+from importjax.io.files import MB, RunDirectoryError, free_mb, reason, write_failure
+from importjax.sweeps.distributed import barrier, gather_ints, primary
+from importjax.sweeps.resources import disk_bytes
 from importjax.sweeps.sweep import Sweep
 
 CHECKPOINTS = "checkpoints"
+# How Orbax's errors read when a file could not be written (tensorstore's statuses, the OS's errors).
+WRITE_SIGNS = ("no space left", "resource_exhausted", "os_error_code", "read-only file system",
+               "disk quota", "permission denied", "failed writing")  # fmt: skip
 
 
 def checkpoint_manager(out: Path, max_to_keep: int = 2, read_only: bool = False) -> ocp.CheckpointManager:
     """The run's checkpoints; `read_only` for looking at a run that may still be going."""
     if read_only:  # Orbax's read-only mode keeps no count and makes no directory
         options = ocp.CheckpointManagerOptions(read_only=True, create=False, save_interval_steps=0)
-    else:
-        options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True)
+    else:  # a save that failed (a full disk) left its temporary directory: removed when the run goes on
+        quiet_saves()
+        options = ocp.CheckpointManagerOptions(
+            max_to_keep=max_to_keep, create=True, cleanup_tmp_directories=True
+        )
     return ocp.CheckpointManager((Path(out) / CHECKPOINTS).absolute(), options=options)
 
 
-def save_checkpoint(manager: ocp.CheckpointManager, chunk: int, sweep: Sweep) -> None:
+def tree_bytes(tree: Any) -> int:
+    import jax
+
+    return sum(int(leaf.size) * leaf.dtype.itemsize for leaf in jax.tree.leaves(tree))
+
+
+def save_checkpoint(
+    manager: ocp.CheckpointManager, chunk: int, sweep: Sweep, in_flight: int | None = None
+) -> None:
+    """Start saving `chunk` (asynchronous: it overlaps the next chunk) once the save of `in_flight` has
+    committed. A write that fails or would not fit, here or in the background, is a `WriteError` naming
+    the checkpoint and the space it needs; the earlier checkpoints are left as they are."""
+    finish_saving(manager, in_flight)
     states, records = sweep.state_tree()
-    manager.save(
-        chunk,
-        args=ocp.args.Composite(
-            states=ocp.args.StandardSave(states),
-            records=ocp.args.StandardSave(records),
-            progress=ocp.args.JsonSave({"chunk": chunk}),
-        ),
-    )
+    path, needed = Path(manager.directory) / str(chunk), disk_bytes(tree_bytes((states, records)))
+    free = min(gather_ints(free_mb(manager.directory)))  # the least of every process
+    if free * MB < needed:
+        raise write_failure(path, None, needed)
+    try:
+        manager.save(
+            chunk,
+            args=ocp.args.Composite(
+                states=ocp.args.StandardSave(states),
+                records=ocp.args.StandardSave(records),
+                progress=ocp.args.JsonSave({"chunk": chunk}),
+            ),
+        )
+    except Exception as error:
+        raise _failed(manager, path, error, needed) from None
+
+
+def finish_saving(manager: ocp.CheckpointManager, step: int | None) -> None:
+    """Wait for the save of `step` (if any) to commit; `WriteError` naming it if it failed."""
+    if step is None:
+        return
+    try:
+        manager.wait_until_finished()
+    except Exception as error:
+        raise _failed(manager, Path(manager.directory) / str(step), error) from None
+
+
+def _failed(
+    manager: ocp.CheckpointManager, path: Path, error: Exception, needed: int | None = None
+) -> Exception:
+    """A failed save's `WriteError` (its temporary directory removed), or `error` if it is no write's."""
+    written = isinstance(error, OSError) and not isinstance(error, ConnectionError)
+    if not written and not any(sign in str(error).lower() for sign in WRITE_SIGNS):
+        return error
+    if primary():
+        for partial in Path(manager.directory).glob("*.orbax-checkpoint-tmp*"):
+            shutil.rmtree(partial, ignore_errors=True)
+    cause = OSError(28, "No space left on device") if "no space left" in str(error).lower() else error
+    failure = write_failure(path, cause, needed)
+    failure.background = True
+    return failure
+
+
+class _OrbaxErrors(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.levelno >= logging.ERROR and "orbax" in record.pathname)
+
+
+ORBAX_ERRORS = _OrbaxErrors()
+
+
+def quiet_saves() -> None:
+    """Leave out the tracebacks Orbax's background threads log, several times over, for a failed save
+    (they may outlive the run): the failure itself reaches `save_checkpoint` or `finish_saving`."""
+    logging.getLogger("absl").addFilter(ORBAX_ERRORS)  # once: a logger holds a filter once
 
 
 def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool = False) -> int:
-    """Load the newest readable checkpoint into `sweep`; returns its chunk count (0 if none).
+    """Load the newest checkpoint every process can read into `sweep`; returns its chunk count (0 if none).
 
     Orbax commits a checkpoint atomically, so a half-written one is never listed; one that fails to
-    read falls back to the one before it. With `set_aside` (a run that goes on), the unreadable newer
-    ones are then renamed `unreadable-N`: Orbax would otherwise skip saving their chunks again and,
-    keeping the newest two, delete the readable one restored here. If none matches the sweep's state
-    (another sweep's checkpoints, damaged files), `RunDirectoryError` names the directory and nothing
-    is changed.
+    read (truncated or missing files, another sweep's) is skipped with one line saying why. Each
+    process reads without collectives, then the group agrees on the newest step all of them read
+    (`gather_ints`: a step one process cannot read is skipped by all). With `set_aside` (a run that
+    goes on), the skipped newer ones are then renamed `unreadable-N`: Orbax would otherwise skip saving
+    their chunks again and, keeping the newest two, delete the readable one restored here. If none can
+    be read, `RunDirectoryError` names the directory and nothing is changed.
     """
     states, _ = sweep.state_tree()  # the live (freshly initialised) states give the structure
-    steps = sorted(manager.all_steps(), reverse=True)
-    why = ""
-    for index, step in enumerate(steps):
-        try:
-            _check_like(_states_metadata(Path(manager.directory) / str(step)), states)
-            restored = manager.restore(
-                step,
-                args=ocp.args.Composite(
-                    states=ocp.args.StandardRestore(states),
-                    records=ocp.args.StandardRestore(),
-                    progress=ocp.args.JsonRestore(),
-                ),
-            )
-        except Exception as error:  # noqa: BLE001 - any unreadable checkpoint falls back to an older one
-            why = reason(error)
-            if step != steps[-1]:
-                print(f"checkpoint {step} unreadable ({why}); falling back to an older one", file=sys.stderr)
-            continue
-        sweep.load_state_tree(restored["states"], restored["records"])
-        if set_aside and index:
-            _set_aside(manager, steps[:index])
-        return int(restored["progress"]["chunk"])
-    if steps:
+    root, steps = Path(manager.directory), sorted(manager.all_steps(), reverse=True)
+    if not steps:
+        return 0
+    why: dict[int, str] = {}
+    mine, restored, bound = -1, None, steps[0]
+    while True:
+        if mine > bound or restored is None:
+            mine, restored = -1, None
+            for step in (s for s in steps if s <= bound and s not in why):
+                try:
+                    restored = _read(root / str(step), states)
+                except Exception as error:  # noqa: BLE001 - any unreadable checkpoint falls back to an older one
+                    why[step] = reason(error)
+                    continue
+                mine = step
+                break
+        everyone = gather_ints(mine)
+        bound = min(everyone)
+        if bound < 0 or all(step == bound for step in everyone):
+            break
+    if bound < 0:
+        detail = next(iter(why.values()), "unreadable on another process")
         raise RunDirectoryError(
-            f"{manager.directory}: no checkpoint matches this sweep ({why}); allowed: checkpoints of the "
-            "sweep in config.json"
+            f"{root}: no checkpoint matches this sweep ({detail}); allowed: checkpoints of the sweep in "
+            "config.json"
         )
-    return 0
+    skipped = [step for step in steps if step > bound]
+    for step in skipped:
+        readers = [str(p) for p, newest in enumerate(everyone) if newest < step]
+        cause = why.get(step) or f"process {', '.join(readers)} of {len(everyone)} cannot read it"
+        print(f"importjax: note: checkpoint {step} is unreadable ({cause}); resuming from checkpoint {bound}",
+              file=sys.stderr)  # fmt: skip
+    sweep.load_state_tree(restored["states"], restored["records"])
+    if set_aside and skipped:
+        _set_aside(manager, skipped)
+    return int(restored["progress"]["chunk"])
+
+
+def _read(step_directory: Path, states: Any) -> dict[str, Any]:
+    """A checkpoint's items read by this process alone (Orbax's managers and checkpointers end a
+    restore at a barrier of every process, which a process that failed to read would never reach)."""
+    _check_like(_states_metadata(step_directory), states)
+    with _quiet():
+        arrays = ocp.StandardCheckpointHandler()
+        try:
+            return {
+                "states": arrays.restore(step_directory / "states", args=ocp.args.StandardRestore(states)),
+                "records": arrays.restore(step_directory / "records", args=ocp.args.StandardRestore()),
+                "progress": ocp.JsonCheckpointHandler().restore(
+                    step_directory / "progress", args=ocp.args.JsonRestore()
+                ),
+            }
+        finally:
+            arrays.close()
 
 
 def _set_aside(manager: ocp.CheckpointManager, steps: list[int]) -> None:
@@ -94,14 +191,20 @@ def _set_aside(manager: ocp.CheckpointManager, steps: list[int]) -> None:
 def _states_metadata(step_directory: Path) -> Any:
     """The array metadata of a checkpoint's states, read quietly (Orbax warns that the item directory
     lacks the step's metadata file, which lives one level up)."""
-    from absl import logging
-
-    verbosity = logging.get_verbosity()
-    logging.set_verbosity(logging.ERROR)
-    try:
+    with _quiet():
         return ocp.StandardCheckpointer().metadata(step_directory / "states")
+
+
+@contextlib.contextmanager
+def _quiet() -> Iterator[None]:
+    from absl import logging as absl_logging
+
+    verbosity = absl_logging.get_verbosity()
+    absl_logging.set_verbosity(absl_logging.ERROR)
+    try:
+        yield
     finally:
-        logging.set_verbosity(verbosity)
+        absl_logging.set_verbosity(verbosity)
 
 
 def _check_like(metadata: Any, live: Any) -> None:

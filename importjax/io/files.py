@@ -1,24 +1,69 @@
-"""Run files on disk: atomic writes, JSON objects, and one-line errors that name the file."""
+"""Run files on disk: atomic writes, JSON objects, free space, and one-line errors that name the file."""
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
 
 from importjax.sweeps.spec import SweepError
 
+WRITE_FAILED_EXIT = 5  # the exit status of a run stopped by a failed write (a full disk, most often)
+MB = 10**6
+
 
 class RunDirectoryError(SweepError):
     """A run directory is damaged, inconsistent with the sweep, or in use by another process."""
+
+
+class WriteError(OSError):
+    """A run file could not be written (the disk is full, the file system read-only, ...). Files written
+    before it are intact. Not a `SweepError`: the run was not refused, it stopped. `background`: writes
+    of the failed file may still be running in other threads (Orbax's, of a checkpoint)."""
+
+    background = False
 
 
 def reason(error: BaseException) -> str:
     """The error's type and the first sentence of its message."""
     text = str(error).splitlines()[0].split(". ")[0] if str(error) else ""
     return f"{type(error).__name__}: {text}" if text else type(error).__name__
+
+
+def write_failure(path: Path, error: BaseException | None, needed: int | None = None) -> WriteError:
+    """The one-line `WriteError` of a write to `path` that failed (`error`) or would not fit (`needed`
+    bytes, more than are free)."""
+    free = free_bytes(path)
+    parts = (
+        [os.strerror(error.errno) if isinstance(error, OSError) and error.errno else reason(error)]
+        if error
+        else []
+    )
+    if free is not None:
+        parts.append(
+            f"{free / MB:.1f} MB free" + (f", it needs about {needed / MB:.1f} MB" if needed else "")
+        )
+    return WriteError(f"{path}: not written ({'; '.join(parts)}); the files written before it are kept")
+
+
+def free_bytes(path: Path) -> int | None:
+    """Free bytes of the file system holding `path` (or its nearest existing parent)."""
+    path = Path(path).absolute()
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    try:
+        return shutil.disk_usage(path).free
+    except OSError:
+        return None
+
+
+def free_mb(path: Path) -> int:
+    """`free_bytes` in MB, as an int32 (the most a group's gather carries; unknown counts as plenty)."""
+    free = free_bytes(path)
+    return 2**31 - 1 if free is None else min(free // MB, 2**31 - 1)
 
 
 def _umask() -> int:
@@ -28,18 +73,23 @@ def _umask() -> int:
 
 
 def write_atomic(path: Path, data: str | bytes) -> None:
-    """Write to a temporary file beside `path`, then rename it over `path`."""
+    """Write to a temporary file beside `path`, then rename it over `path`: a failure (`WriteError`)
+    leaves the previous file, if any, as it was."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600 files; give the usual permissions
         with os.fdopen(fd, "wb") as f:
             f.write(data.encode() if isinstance(data, str) else data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+    except BaseException as error:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        if isinstance(error, OSError):
+            raise write_failure(path, error) from None
         raise
 
 

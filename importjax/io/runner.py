@@ -10,12 +10,26 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from importjax.io.checkpoints import checkpoint_manager, restore_latest, save_checkpoint
+from importjax.io.checkpoints import (
+    checkpoint_manager,
+    finish_saving,
+    restore_latest,
+    save_checkpoint,
+)
 from importjax.io.directory import CONFIG_FILE, RunDirectory, apply_extension, new_directory
-from importjax.io.files import write_json
+from importjax.io.files import MB, WriteError, free_mb, write_json
 from importjax.io.report import write_results
 from importjax.sweeps.backend import Watchdog, stall_seconds
-from importjax.sweeps.distributed import PeerWatch, barrier, collective, multiprocess, peer_seconds, primary
+from importjax.sweeps.distributed import (
+    PeerWatch,
+    barrier,
+    collective,
+    gather_ints,
+    multiprocess,
+    peer_seconds,
+    primary,
+)
+from importjax.sweeps.resources import DISK_EXTRA, DISK_FACTOR, first_files_bytes
 from importjax.sweeps.results import SweepResult
 from importjax.sweeps.sweep import Sweep
 
@@ -55,10 +69,12 @@ def run_sweep(
     out = Path(out)
     hint = f"importjax resume {out}" if options.resume_hint == "" else options.resume_hint
     seconds = stall_seconds() if sweep.policy.watch_for_stalls else None
+    if not resume:
+        check_space(out, first_files_bytes([run for _, run in sweep.group_runs]))
     with new_directory(out, resume, hint):
         if not resume and primary():
             write_json(out / CONFIG_FILE, config)
-        manager, leaving = checkpoint_manager(out), False
+        manager, leaving, in_flight = checkpoint_manager(out), False, None
         peers = PeerWatch(peer_seconds(), "the checkpoints are kept: rerun every process with --resume")
 
         def stalled() -> str:
@@ -80,11 +96,13 @@ def run_sweep(
                         sweep.step()
                         chunk += 1
                         if chunk % options.checkpoint_every == 0 or sweep.done:
-                            save_checkpoint(manager, chunk, sweep)  # asynchronous: overlaps the next chunk
+                            save_checkpoint(manager, chunk, sweep, in_flight)  # overlaps the next chunk
+                            in_flight = chunk
                         if options.progress is not None:
                             options.progress(sweep, chunk, time.perf_counter() - started)
                         if options.stop_after is not None and chunk >= options.stop_after and not sweep.done:
                             return None
+                finish_saving(manager, in_flight)
         except BaseException:
             # In a group, a process that fails leaves at once: a checkpoint being written cannot commit
             # without the others, and waiting for it would wait for them.
@@ -94,11 +112,24 @@ def run_sweep(
             if not leaving:
                 with contextlib.suppress(Exception):  # a checkpoint still being written commits (or not)
                     manager.wait_until_finished()
-                manager.close()
+                with contextlib.suppress(Exception):  # a failed save is raised again: it was reported
+                    manager.close()
         result = sweep.result()
         if primary():
             write_results(out, result, options.title)
         return result
+
+
+def check_space(out: Path, needed: int) -> None:
+    """Refuse a new run (`WriteError`, one line) where `out`'s file system, on any process, has less free
+    space than its first checkpoint and results need (`resources.first_files_bytes`)."""
+    free = min(gather_ints(free_mb(out))) * MB
+    if free < needed:
+        raise WriteError(
+            f"--out: {out} has {free / MB:.0f} MB free, the run's first checkpoint and results need about "
+            f"{needed / MB:.1f} MB ({DISK_FACTOR} x its arrays + {DISK_EXTRA // 2**20} MiB); allowed: a "
+            "file system with that much space"
+        )
 
 
 def _extend(sweep: Sweep, out: Path, extension: dict[str, Any]) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import select
 import sys
 import threading
 import time
@@ -25,7 +26,10 @@ class ExecutionPolicy:
     # client (every thread in futex_wait, forever) about half the time; init is cheap either way.
     init_one_at_a_time: bool = False
     # Groups whose chunks run at the same time, one thread each: at the paper's 4 episodes per update
-    # one group's program keeps about one CPU core busy.
+    # one group's program keeps about one CPU core busy. One in a process group: a program's
+    # collectives (TS's Gamma sampler reduces over the sharded run axis inside a while_loop, one
+    # cross-process collective per iteration) would otherwise be issued by two threads per process in
+    # an order nothing makes the same on every process.
     concurrent_groups: int = 1
     # End a process whose programs stop making progress (every thread parked, 0 % CPU): XLA's CPU
     # runtime has been seen to wedge so (see `Watchdog`).
@@ -41,13 +45,15 @@ class ExecutionPolicy:
         return dict(self.compiler_options) or None
 
     @classmethod
-    def for_backend(cls, backend: str | None = None) -> ExecutionPolicy:
-        """The CPU workarounds and one group per core on the CPU backend; XLA's defaults elsewhere."""
+    def for_backend(cls, backend: str | None = None, processes: int | None = None) -> ExecutionPolicy:
+        """The CPU workarounds and one group per core on the CPU backend (one group at a time in a group
+        of `processes`, default `jax.process_count()`); XLA's defaults elsewhere."""
         if (backend or jax.default_backend()) == "cpu":
             cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+            alone = (processes or jax.process_count()) == 1
             return cls(
                 init_one_at_a_time=True,
-                concurrent_groups=cores or 1,
+                concurrent_groups=(cores or 1) if alone else 1,
                 watch_for_stalls=True,
                 convolution="patches",
                 # LLVM at O2 rather than XLA's default O3: compile takes a third less time and the
@@ -88,6 +94,9 @@ class Watchdog:
     wedged program, so after `stall_seconds` of (near) idle CPU the watchdog prints `message` and
     ends the process with `STALLED_EXIT`. Time the process spends stopped (SIGSTOP, a suspended
     machine) is not counted: such a gap shows as one long sampling interval and restarts the count.
+    Nor is time blocked on output: a process writing to a full pipe (stdout or stderr read by nobody,
+    or slower than it writes) idles too, and while either of them cannot take a write (`select`) the
+    count restarts; the watchdog then waits for the reader rather than ending the process.
     """
 
     def __init__(self, stall_seconds: float, message: Callable[[], str], interval: float = 1.0):
@@ -111,7 +120,7 @@ class Watchdog:
             elapsed = now_wall - wall
             if elapsed > 5 * self.interval + 1.0:  # the process was stopped, not wedged
                 idle = 0.0
-            elif now_cpu - cpu < 0.02 * elapsed:
+            elif now_cpu - cpu < 0.02 * elapsed and not output_blocked():
                 idle += elapsed
             else:
                 idle = 0.0
@@ -119,3 +128,13 @@ class Watchdog:
             if idle >= self.stall_seconds:
                 print(self.message(), file=sys.stderr, flush=True)
                 os._exit(STALLED_EXIT)
+
+
+def output_blocked(descriptors: tuple[int, ...] = (1, 2)) -> bool:
+    """Whether a write to one of `descriptors` (stdout and stderr) would block now: a full pipe or a
+    terminal that takes no more."""
+    try:
+        _, writable, _ = select.select([], list(descriptors), [], 0)
+    except (OSError, ValueError):  # a descriptor that is closed
+        return False
+    return len(writable) < len(set(descriptors))

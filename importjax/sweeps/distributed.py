@@ -22,6 +22,7 @@ import jax
 import numpy as np
 
 PEER_LOST_EXIT = 4  # the exit status of a process whose group lost a member
+RESUME_ADVICE = "the checkpoints are kept: rerun every process with --resume"
 MAX_PROCESSES = 4096
 ENVIRONMENT = {  # option: the variable it falls back to
     "coordinator_address": "JAX_COORDINATOR_ADDRESS",  # read by jax.distributed itself
@@ -151,7 +152,7 @@ def collective(what: str) -> Iterator[None]:
         reason = text.splitlines()[0] if text else type(error).__name__
         raise PeerLostError(
             f"process {jax.process_index()} of {jax.process_count()}: {what} failed ({reason}); another "
-            "process of the group has stopped"
+            f"process of the group has stopped; {RESUME_ADVICE}"
         ) from None
 
 
@@ -178,13 +179,28 @@ def barrier(name: str) -> None:
 
 
 def primary_value(value: int) -> int:
-    """Process 0's `value` on every process of a group (the value itself for one process)."""
+    """Process 0's `value` (an int64) on every process of a group (the value itself for one process).
+
+    Sent as two int32 halves: with x64 off (jax's default) an int64 array is narrowed to int32."""
     if not multiprocess():
         return value
     from jax.experimental import multihost_utils
 
+    halves = np.array([value >> 32, value & 0xFFFFFFFF], np.int64).astype(np.uint32).view(np.int32)
     with collective("agreeing on a value"):
-        return int(multihost_utils.broadcast_one_to_all(np.int64(value)))
+        high, low = np.asarray(multihost_utils.broadcast_one_to_all(halves)).astype(np.int32).view(np.uint32)
+    combined = int(high) << 32 | int(low)
+    return combined - (1 << 64) if combined >= 1 << 63 else combined
+
+
+def gather_ints(value: int) -> list[int]:
+    """Every process's int32 `value`, by process index (`[value]` for one process)."""
+    if not multiprocess():
+        return [value]
+    from jax.experimental import multihost_utils
+
+    with collective("gathering a value"):
+        return [int(v) for v in np.asarray(multihost_utils.process_allgather(np.int32(value))).ravel()]
 
 
 def peer_seconds() -> float:
@@ -208,6 +224,12 @@ class PeerWatch:
     with a C++ stack trace, and Orbax's checkpoint barriers wait on them; a failed collective is caught
     too (`collective`), but only at the next one. A process that leaves the block normally says so,
     and is not waited for. Nothing to do outside a group.
+
+    The heartbeat thread needs the GIL. XLA's compiles and programs release it (a compile longer than
+    the timeout is no loss: `tests/test_distributed.py`); a call that holds it longer than the timeout
+    stops this process's heartbeats, and the others then count it as stopped. A gap in this thread's
+    own beats (its process stopped, or the GIL held) is not counted against the others: what they sent
+    meanwhile could not be read.
     """
 
     generation = itertools.count()  # one key space per watched block, the same on every process
@@ -238,9 +260,13 @@ class PeerWatch:
                     self.client.key_value_set(f"{self.prefix}/{self.me}", "done", allow_overwrite=True)
 
     def _watch(self) -> None:
-        started = time.monotonic()
+        started = previous = time.monotonic()
         seen = {peer: ("", started) for peer in range(self.count) if peer != self.me}
         for beat in itertools.count():
+            now = time.monotonic()
+            if now - previous > self.interval + self.timeout / 2:  # this thread did not run: count anew
+                seen = {peer: (value, now) for peer, (value, _) in seen.items()}
+            previous = now
             try:
                 self.client.key_value_set(f"{self.prefix}/{self.me}", str(beat), allow_overwrite=True)
                 for peer, (value, since) in seen.items():

@@ -1,9 +1,10 @@
-"""Resource checks before anything is written or compiled: a plan's memory against the machine's."""
+"""Resource checks before anything is written or compiled: a plan's memory and disk space estimates."""
 
 from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -18,6 +19,12 @@ FLOAT_BYTES = 4
 # compiled chunks (bandit, CartPole, Acrobot, Maze2d, Maze3d; `tests/test_resources.py` checks that the
 # estimate stays above it).
 ACTIVATION_FACTOR = 3
+# A checkpoint on disk against its arrays' bytes: Orbax's metadata files, about 12 % over on the bandit
+# (1.59 MB for 1.41 MB of arrays) is within this factor, plus the fixed part for the results files
+# (curves.png, table.md, summary.json).
+DISK_FACTOR = 1.25
+DISK_EXTRA = 2**20
+RECORD_BYTES = 13  # one evaluation of one run: env steps, two returns (4 bytes each) and a valid flag
 
 
 def state_bytes(run: GroupRun) -> int:
@@ -60,8 +67,71 @@ def estimate_bytes(runs: list[GroupRun], concurrent_groups: int) -> int:
     return resident + sum(chunks[:concurrent_groups])
 
 
-def available_bytes() -> int | None:
-    """The memory this process may still use: MemAvailable (Linux), else free physical pages."""
+def record_bytes(run: GroupRun) -> int:
+    """Bytes of a group's evaluation records at the end of its budget (every run evaluates after each
+    `eval_every` updates, and once more where its budget ends)."""
+    trainer = run.trainer
+    steps_per_update = trainer.method.shape.episodes_per_update * trainer.method.problem.num_steps
+    updates = -(-trainer.total_env_steps // steps_per_update) if trainer.method.learns else 1
+    return run.num_runs * RECORD_BYTES * (updates // trainer.eval_every + 2)
+
+
+def disk_bytes(arrays: int) -> int:
+    """Disk bytes a checkpoint (or results file) of `arrays` bytes of arrays needs: `DISK_FACTOR` times
+    them plus `DISK_EXTRA`."""
+    return int(DISK_FACTOR * arrays) + DISK_EXTRA
+
+
+def first_files_bytes(runs: list[GroupRun]) -> int:
+    """Disk bytes of a run's first checkpoint and its results: every run's state and its records at
+    the end of its budget, which a checkpoint and curves.npz each hold (`disk_bytes`)."""
+    records = sum(record_bytes(run) for run in runs)
+    return disk_bytes(sum(run.num_runs * state_bytes(run) for run in runs) + 2 * records)
+
+
+UNLIMITED = 2**62  # cgroup v1 reports no limit as a number near 2**63
+
+
+def cgroup_root() -> Path:
+    """Where this process's cgroup files are: IMPORTJAX_CGROUP, default /sys/fs/cgroup."""
+    return Path(os.environ.get("IMPORTJAX_CGROUP", "/sys/fs/cgroup"))
+
+
+def cgroup_available(root: Path | None = None) -> int | None:
+    """The memory this process's cgroup still allows (limit − usage, reclaimable page cache not counted):
+    v2's memory.max and memory.current, else v1's memory.limit_in_bytes and memory.usage_in_bytes (in
+    `root` (default `cgroup_root()`) or its memory/ controller); None without a limit."""
+    root = cgroup_root() if root is None else Path(root)
+    for folder, limit_file, usage_file, cache in (
+        (root, "memory.max", "memory.current", "inactive_file"),
+        (root, "memory.limit_in_bytes", "memory.usage_in_bytes", "total_inactive_file"),
+        (root / "memory", "memory.limit_in_bytes", "memory.usage_in_bytes", "total_inactive_file"),
+    ):
+        try:
+            limit = (folder / limit_file).read_text().strip()
+            usage = int((folder / usage_file).read_text())
+        except (OSError, ValueError):
+            continue
+        if not limit.isdigit() or int(limit) >= UNLIMITED:
+            return None
+        try:
+            stat = dict(line.split() for line in (folder / "memory.stat").read_text().splitlines())
+            usage -= int(stat.get(cache, 0))
+        except (OSError, ValueError):
+            pass
+        return max(int(limit) - usage, 0)
+    return None
+
+
+def available_bytes(cgroup: Path | None = None) -> int | None:
+    """The memory this process may still use: MemAvailable (Linux), else free physical pages; at most
+    what its cgroup allows (`cgroup_available`)."""
+    machine = _machine_available()
+    allowed = cgroup_available(cgroup)
+    return machine if allowed is None else allowed if machine is None else min(machine, allowed)
+
+
+def _machine_available() -> int | None:
     try:
         with open("/proc/meminfo") as f:
             for line in f:
@@ -75,14 +145,17 @@ def available_bytes() -> int | None:
         return None
 
 
-def check_memory(runs: list[GroupRun], concurrent_groups: int, limit: int | None = None) -> int:
-    """The plan's estimated bytes; `SweepError` with the estimate and the limit if it exceeds `limit`
-    (default: the memory available now)."""
-    needed = estimate_bytes(runs, concurrent_groups)
-    limit = available_bytes() if limit is None else limit
+def check_memory(
+    runs: list[GroupRun], concurrent_groups: int, limit: int | None = None, cgroup: Path | None = None
+) -> int:
+    """This process's share of the plan's estimated bytes (in a process group each process holds the
+    runs of its devices); `SweepError` with the estimate and the limit if it exceeds `limit` (default:
+    the memory available now, `available_bytes`)."""
+    needed = -(-estimate_bytes(runs, concurrent_groups) * jax.local_device_count() // jax.device_count())
+    limit = available_bytes(cgroup) if limit is None else limit
     if limit is not None and needed > limit:
         raise SweepError(
-            f"memory: the plan needs about {needed / GIB:.1f} GiB (estimate), "
+            f"memory: the plan needs about {needed / GIB:.1f} GiB (estimate, per process), "
             f"{limit / GIB:.1f} GiB is available; "
             "allowed: fewer seeds, configurations, eval_episodes or episodes_per_update, or smaller sizes"
         )

@@ -56,6 +56,25 @@ def check_buffers(name: str, shape: Shape) -> None:
         )
 
 
+def reads(method: str) -> set[str]:
+    """The grid keys `method` reads (its value and shape keys, less those it fixes). A critic key counts
+    under REINFORCE too, where the plan drops it: the paper's one grid names them for every family,
+    its REINFORCE mazes included."""
+    cls = METHODS[method]
+    return {*cls.value_keys, *cls.shape_keys} - set(cls.fixed_values)
+
+
+def check_read(grid: Mapping[str, Any], methods: Sequence[str]) -> None:
+    """Refuse a grid key that none of `methods` reads, naming the methods that read it."""
+    for key in grid:
+        if not any(key in reads(name) for name in methods):
+            readers = [name for name in METHODS if key in reads(name)]
+            raise SweepError(
+                f"grid.{key}: read by none of the methods {', '.join(methods)}; allowed: a key one of them "
+                f"reads ({key} is read by {', '.join(readers) or 'no method'})"
+            )
+
+
 @dataclasses.dataclass(frozen=True)
 class SweepSpec:
     """Everything a sweep's results depend on; validated on construction, equal iff the sweeps are."""
@@ -96,6 +115,7 @@ class SweepSpec:
                 set_field(self, field, domain.check(field, getattr(self, field), SweepError))
         if self.algorithm is not None and self.algorithm not in ALGORITHMS:
             raise SweepError(f"algorithm: got {self.algorithm!r}, allowed: {', '.join(ALGORITHMS)}")
+        check_read(self.grid, self.methods)
         problem = self.problem()  # the env and its options
         for name in self.methods:
             families = METHODS[name].families
