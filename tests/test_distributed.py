@@ -2,6 +2,8 @@
 process that stops is reported, not waited for; the run resumes with the same process count only."""
 
 import os
+import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -138,7 +140,59 @@ def test_a_group_without_out_writes_one_directory_named_by_process_0(tmp_path):
     for status, _, err in finish(group):
         assert status == 0, err
     (made,) = (tmp_path / "runs").iterdir()  # not one per process, seconds apart
+    assert re.fullmatch(r"bandit-\d{8}-\d{6}", made.name), made.name  # process 0's date and time
     assert (made / "summary.json").is_file() and any((made / "checkpoints").iterdir())
+
+
+@pytest.mark.slow  # three group runs and one single-process run, about a minute
+def test_a_checkpoint_one_process_cannot_read_is_skipped_by_every_process(tmp_path):
+    budget = ["--total-env-steps", "400"]  # 2 chunks: checkpoints 1 and 2
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert run_one([*SWEEP, *budget, "--out", str(one)]).returncode == 0
+    for status, _, err in finish(start_group([*SWEEP, *budget, "--out", str(two)])):
+        assert status == 0, err
+    (two / "summary.json").unlink()
+    shard = two / "checkpoints" / "2" / "states" / "ocdbt.process_1"
+    shutil.rmtree(shard)  # process 1's shards of the newest checkpoint are gone; process 0's are intact
+    resumed = finish(start_group(["resume", str(two)]))
+    for process, (status, _, err) in enumerate(resumed):
+        assert status == 0, err
+        notes = [line for line in err.splitlines() if "importjax: note: checkpoint 2" in line]
+        assert len(notes) == 1 and notes[0].endswith("resuming from checkpoint 1"), err
+        if process == 0:
+            assert "(process 1 of 2 cannot read it)" in notes[0], notes
+    assert same_results(one, two)
+
+
+COMPILING = """
+import sys, time
+from importjax.sweeps.distributed import PeerWatch, ProcessGroup
+ProcessGroup(sys.argv[1], 2, int(sys.argv[2])).join()
+import jax, jax.numpy as jnp
+def f(x):
+    for i in range(int(sys.argv[3])):
+        x = jnp.sin(x) * jnp.cos(x + i) + jnp.tanh(x @ x.T)[:, :1]
+    return x
+with PeerWatch(1.0, "lost", interval=0.1):
+    started = time.monotonic()
+    if sys.argv[2] == "0":
+        jax.jit(f).lower(jnp.ones((8, 1))).compile()  # the GIL is released while XLA compiles
+    from jax.experimental import multihost_utils
+    multihost_utils.sync_global_devices("compiled")  # process 1 watches process 0 all along
+    print(f"{time.monotonic() - started:.1f}")
+"""
+
+
+def test_a_compile_longer_than_the_peer_timeout_is_no_lost_peer():
+    address = f"127.0.0.1:{free_port()}"
+    uncached = {k: v for k, v in ENV.items() if not k.startswith("JAX_COMPILATION_CACHE")}
+    command = [sys.executable, "-c", COMPILING, address]
+    group = [subprocess.Popen([*command, str(i), "60"], env=uncached, text=True, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE) for i in range(2)]  # fmt: skip
+    results = finish(group, timeout=300)
+    for status, _, err in results:
+        assert status == 0, err[-500:]
+    assert min(float(out.split()[-1]) for _, out, _ in results) > 1.0  # longer than the 1 s timeout
 
 
 @pytest.mark.parametrize(

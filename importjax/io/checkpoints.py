@@ -122,7 +122,7 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool
     if not steps:
         return 0
     why: dict[int, str] = {}
-    mine, restored, bound = -1, None, steps[0]
+    mine, restored, bound, first = -1, None, steps[0], []
     while True:
         if mine > bound or restored is None:
             mine, restored = -1, None
@@ -135,6 +135,7 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool
                 mine = step
                 break
         everyone = gather_ints(mine)
+        first = first or everyone  # each process's newest readable step
         bound = min(everyone)
         if bound < 0 or all(step == bound for step in everyone):
             break
@@ -146,8 +147,8 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool
         )
     skipped = [step for step in steps if step > bound]
     for step in skipped:
-        readers = [str(p) for p, newest in enumerate(everyone) if newest < step]
-        cause = why.get(step) or f"process {', '.join(readers)} of {len(everyone)} cannot read it"
+        readers = [str(p) for p, newest in enumerate(first) if newest < step]
+        cause = why.get(step) or f"process {', '.join(readers)} of {len(first)} cannot read it"
         print(f"importjax: note: checkpoint {step} is unreadable ({cause}); resuming from checkpoint {bound}",
               file=sys.stderr)  # fmt: skip
     sweep.load_state_tree(restored["states"], restored["records"])
