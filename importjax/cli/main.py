@@ -321,9 +321,8 @@ def main(argv: list[str] | None = None) -> None:
         exit_with(USAGE_ERROR)
     except (PeerLostError, WriteError) as error:  # exit codes: docs/architecture.md
         print(f"importjax: error: {error}", file=sys.stderr)
-        if getattr(error, "background", False):  # Orbax's writes of the failed checkpoint print as they end
-            leave(WRITE_FAILED_EXIT)
-        exit_with(PEER_LOST_EXIT if isinstance(error, PeerLostError) else WRITE_FAILED_EXIT)
+        status = PEER_LOST_EXIT if isinstance(error, PeerLostError) else WRITE_FAILED_EXIT
+        exit_with(status, at_once=getattr(error, "background", False))  # a failed save's threads print
     except KeyboardInterrupt:
         print("importjax: interrupted", file=sys.stderr)
         exit_with(130)
@@ -340,11 +339,11 @@ def main(argv: list[str] | None = None) -> None:
         raise
 
 
-def exit_with(status: int) -> None:
-    """Exit with `status`; a member of a process group leaves at once (see `distributed.leave`)."""
+def exit_with(status: int, at_once: bool = False) -> None:
+    """Exit with `status`; a member of a process group, or `at_once`, leaves now (`distributed.leave`)."""
     import jax
 
-    if jax.distributed.is_initialized():
+    if at_once or jax.distributed.is_initialized():
         leave(status)
     raise SystemExit(status) from None
 
