@@ -133,8 +133,8 @@ def sweep(
     check_positive_int("--checkpoint-every", run.checkpoint_every)
     document = sweep_config(spec, command="sweep")
     if out is None:  # in a group, process 0's time names the directory of every process
-        started = str(primary_value(int(time.strftime("%Y%m%d%H%M%S"))))
-        out = Path("runs") / f"{spec.env}-{started[:8]}-{started[8:]}"
+        started = primary_value(int(time.strftime("%Y%m%d%H%M%S")))  # runs/ENV-YYYYmmdd-HHMMSS
+        out = Path("runs") / f"{spec.env}-{started // 10**6:08d}-{started % 10**6:06d}"
     out = check_resumable(out, document).path if resume else check_new(out)
     title = env_title({"name": spec.env, **spec.env_options})
     _run(Sweep.create(spec), out, document, resume, run, title)

@@ -1,7 +1,8 @@
 """The `importjax` command line: one parser (tyro) over the commands, one line per error, exit codes.
 
 Exit codes: 0 done; 1 an unexpected error (a traceback); 2 refused input (one line, nothing changed);
-3 the stall watchdog stopped a wedged run; 4 a process group lost a member; 130 interrupted.
+3 the stall watchdog stopped a wedged run; 4 a process group lost a member; 5 a file could not be
+written (a full disk: one line naming it; the files before it are kept); 130 interrupted; 143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import tyro
 from envs_jax.domains import DomainError
 from importjax.cli import commands
 from importjax.cli.flags import check_given_once, one_line
+from importjax.io.files import WRITE_FAILED_EXIT, WriteError
 from importjax.sweeps.backend import configure_cpu_runtime
 from importjax.sweeps.distributed import PEER_LOST_EXIT, PeerLostError, ProcessGroupError, leave
 
@@ -82,10 +84,10 @@ def main(argv: list[str] | None = None) -> None:
     except (DomainError, ProcessGroupError) as error:
         print(f"importjax: error: {error}", file=sys.stderr)
         exit_with(USAGE_ERROR)
-    except PeerLostError as error:
-        print(f"importjax: error: {error}; the checkpoints are kept: rerun every process with --resume",
-              file=sys.stderr)  # fmt: skip
-        exit_with(PEER_LOST_EXIT)
+    except (PeerLostError, WriteError) as error:  # exit codes: this module's docstring
+        print(f"importjax: error: {error}", file=sys.stderr)
+        status = PEER_LOST_EXIT if isinstance(error, PeerLostError) else WRITE_FAILED_EXIT
+        exit_with(status, at_once=getattr(error, "background", False))  # a failed save's threads print
     except KeyboardInterrupt:
         print("importjax: interrupted", file=sys.stderr)
         exit_with(130)
@@ -102,11 +104,11 @@ def main(argv: list[str] | None = None) -> None:
         raise
 
 
-def exit_with(status: int) -> None:
-    """Exit with `status`; a member of a process group leaves at once (see `distributed.leave`)."""
+def exit_with(status: int, at_once: bool = False) -> None:
+    """Exit with `status`; a member of a process group, or `at_once`, leaves now (`distributed.leave`)."""
     import jax
 
-    if jax.distributed.is_initialized():
+    if at_once or jax.distributed.is_initialized():
         leave(status)
     raise SystemExit(status) from None
 
