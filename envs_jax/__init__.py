@@ -68,11 +68,14 @@ def family(name: str) -> type[TaskEnvironment]:
         elif ":" in name:
             module, _, attribute = name.partition(":")
             try:
-                register(name, getattr(importlib.import_module(module), attribute))
+                cls = getattr(importlib.import_module(module), attribute)
             except (ImportError, AttributeError) as error:
                 raise TaskOptionError(
                     f"env: {name!r} cannot be imported ({error}); allowed: package.module:Class"
                 ) from None
+            # A module that registered its class under a name of its own keeps that name's defaults.
+            known = next((n for n, c in FAMILIES.items() if c is cls), None)
+            register(name, cls, DEFAULTS.get(known))
     if name not in FAMILIES:
         raise TaskOptionError(f"env: got {name!r}, allowed: {', '.join(FAMILIES)}, or package.module:Class")
     return FAMILIES[name]

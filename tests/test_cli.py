@@ -34,7 +34,7 @@ def test_sweep_writes_every_file_of_the_run_directory(tmp_path, capsys):
     out = tmp_path / "run"
     run_cli("--total-env-steps", "800", "--out", str(out), "--tensorboard")
     assert "IMPORT(β>0)" in capsys.readouterr().out
-    assert list((out / "tensorboard").glob("events.out.tfevents.*"))
+    assert list((out / "tensorboard").rglob("events.out.tfevents.*"))  # one TensorBoard run per run
     assert {p.name for p in out.iterdir()} >= {
         "config.json",
         "curves.npz",

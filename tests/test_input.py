@@ -27,7 +27,7 @@ from importjax.sweeps.spec import SweepSpec
 from importjax.sweeps.sweep import Sweep
 from importjax.systems.config import GRID_DOMAINS, GRID_KEYS
 
-from tiny import TINY_ENV, TINY_GRID, tiny_cli_args
+from tiny import TINY_ENV, TINY_GRID, tiny_cli_args, tiny_grid
 
 TINY = tiny_cli_args(evals_per_chunk=1)
 
@@ -100,7 +100,7 @@ def cli_args(arguments: dict) -> list[str]:
     args = ["--env", arguments.get("env", "bandit"), "--methods", *arguments.get("methods", ("import",))]
     options = arguments.get("env_options", TINY_ENV)
     args += ["--env-option", *(f"{k}={v}" for k, v in options.items())] if options else []
-    grid = {**TINY_GRID, **arguments.get("grid", {})}
+    grid = {**tiny_grid(arguments.get("methods", ("import",))), **arguments.get("grid", {})}
     args += ["--grid", *(f"{k}={','.join(map(str, v))}" for k, v in grid.items())]
     args += ["--total-env-steps", str(arguments.get("total_env_steps", 40))]
     for field in ("seeds", "eval_episodes"):
@@ -132,7 +132,7 @@ def test_the_api_and_the_cli_refuse_the_same_input_with_the_same_line(tmp_path, 
 def refused_alike(tmp_path, capsys, arguments, field):
     api = {"env": "bandit", "methods": ("import",), "env_options": TINY_ENV, "total_env_steps": 40}
     api.update(arguments)
-    api["grid"] = {**TINY_GRID, **arguments.get("grid", {})}
+    api["grid"] = {**tiny_grid(api["methods"]), **arguments.get("grid", {})}
     with pytest.raises(ValueError) as refused:
         importjax.sweep(**api)
     message = str(refused.value)
@@ -157,7 +157,7 @@ def test_integral_floats_of_integer_options_are_normalised():
 
 
 def test_memory_estimate_bounds_xla_analysis_and_refuses_beyond_the_limit():
-    spec = SweepSpec("bandit", TINY_ENV, ("ti",), seeds=2, total_env_steps=400, grid=TINY_GRID)
+    spec = SweepSpec("bandit", TINY_ENV, ("ti",), seeds=2, total_env_steps=400, grid=tiny_grid(["ti"]))
     sweep = Sweep.create(spec)
     sweep.start()
     (_, run), *_ = sweep.group_runs

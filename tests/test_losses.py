@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from importjax.networks.actions import Categorical
-from importjax.systems.losses import discounted_returns, l_step_returns, policy_gradient_loss
+from importjax.systems.config import HParams
+from importjax.systems.losses import PolicyGradient, discounted_returns, l_step_returns
 from importjax.systems.rollout import Trajectory
 
 
@@ -39,6 +40,14 @@ def test_returns_longer_than_the_episode_are_monte_carlo():
     np.testing.assert_allclose(
         l_step_returns(trajectory(), 0.5, 10), discounted_returns(trajectory(), 0.5), rtol=1e-6
     )
+
+
+def policy_gradient_loss(trajectory, gamma, entropy_coef, critic_coef, use_critic, reward_scale, head):
+    """The loss of `PolicyGradient` with these hyperparameters (its total)."""
+    hparams = HParams(
+        gamma=gamma, entropy_coef=entropy_coef, critic_coef=critic_coef, reward_scale=reward_scale
+    )
+    return PolicyGradient(head, use_critic)(trajectory, hparams).total
 
 
 def test_reward_scale_multiplies_the_returns_the_loss_sees():

@@ -12,7 +12,7 @@ from importjax.systems.methods import METHODS
 from importjax.systems.problems import make_problem
 from importjax.systems.rollout import evaluation_rollout, rollout
 
-from tiny import SUMMARY_METHOD_KEYS, TINY_ENV, TINY_GRID
+from tiny import SUMMARY_METHOD_KEYS, TINY_ENV, TINY_GRID, tiny_grid
 
 
 def tiny_sweep(methods=("import",), seeds=2, grid=None, **kwargs):
@@ -22,7 +22,7 @@ def tiny_sweep(methods=("import",), seeds=2, grid=None, **kwargs):
         methods=list(methods),
         seeds=seeds,
         total_env_steps=kwargs.pop("total_env_steps", 2000),
-        grid={**TINY_GRID, **(grid or {})},
+        grid={**tiny_grid(methods), **(grid or {})},
         eval_every=kwargs.pop("eval_every", 5),
         eval_episodes=kwargs.pop("eval_episodes", 10),
         evals_per_chunk=kwargs.pop("evals_per_chunk", 2),
@@ -68,7 +68,8 @@ def test_cartpole_env_steps_are_the_alive_steps_of_both_buffers():
     method = METHODS["import"](problem, Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=6))
     params = method.init(jax.random.PRNGKey(0))
     key = jax.random.PRNGKey(5)
-    _, counted = method.loss_terms(params, HParams(), key)
+    _, info = method.loss_terms(params, HParams(), key)
+    counted = info.env_steps
     history, informed = method.collect_together(
         [(method.history_policy, 3), (method.informed_policy, 3)], params, key
     )

@@ -76,7 +76,7 @@ def write_episodes(
     elif path.suffix == ".html":
         write_atomic(path, cheetah.page(env, played, family))
     else:
-        write_atomic(path, gif(frames(env, env_params, played, family), FRAME_MS[family]))
+        write_atomic(path, gif(frames(env, env_params, played, family), FRAME_MS.get(family, 100)))
     return path
 
 

@@ -110,12 +110,13 @@ def plot_curves(
     metric: str = "test_return",
 ) -> None:  # fmt: skip
     """curves.png: `metric` (the test return) vs env steps, mean ± std over seeds, one line per method."""
-    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+    # A figure of its own, not pyplot's: the process's backend (a notebook's inline one) stays as it is.
+    fig = Figure(figsize=(6.4, 4.2), dpi=110)
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     for method, (x, mean, std) in best_curves(summary, methods, metric).items():
         style = "--" if method in METHODS and METHODS[method].reference else "-"
         (line,) = ax.plot(x, mean, style, label=method_label(method))
@@ -128,7 +129,6 @@ def plot_curves(
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png")
-    plt.close(fig)
     write_atomic(path, buffer.getvalue())
 
 

@@ -91,6 +91,22 @@ def _bandit(k: int, mu_max: float, paper: dict[str, tuple[float, float]]) -> Set
     return Setting(f"K={k}, mu_max={mu_max}", "bandit", options, paper)
 
 
+def _halfcheetah(family: str, what: str) -> Preset:
+    """A brax locomotion family beyond the paper, at ρ = 0 and 0.05."""
+    return Preset(
+        family,
+        f"Beyond the paper: {what} (brax, Gaussian actions, T = 200)",
+        tuple(Setting(f"rho={rho}", family, {"rho": rho}) for rho in (0.0, 0.05)),
+        ("ts", "rnn", "ti", "import-b0", "import", "informed"),
+        paper_env_steps=10_000_000,
+        quick_env_steps=1_000_000,
+        grid=HALFCHEETAH_GRID,
+        quick_grid=HALFCHEETAH_QUICK_GRID,
+        eval_episodes=16,
+        eval_every=40,
+    )
+
+
 def _col(values: dict[str, list[tuple[float, float]]], i: int) -> dict[str, tuple[float, float]]:
     return {method: column[i] for method, column in values.items()}
 
@@ -233,29 +249,7 @@ PRESETS = {
             grid=PENDULUM_GRID,
             quick_grid=PENDULUM_QUICK_GRID,
         ),
-        Preset(
-            "halfcheetah-vel",
-            "Beyond the paper: HalfCheetahVel, target velocity as mu (brax, Gaussian actions, T = 200)",
-            tuple(Setting(f"rho={rho}", "halfcheetah-vel", {"rho": rho}) for rho in (0.0, 0.05)),
-            ("ts", "rnn", "ti", "import-b0", "import", "informed"),
-            paper_env_steps=10_000_000,
-            quick_env_steps=1_000_000,
-            grid=HALFCHEETAH_GRID,
-            quick_grid=HALFCHEETAH_QUICK_GRID,
-            eval_episodes=16,
-            eval_every=40,
-        ),
-        Preset(
-            "halfcheetah-dir",
-            "Beyond the paper: HalfCheetahDir, running direction as mu (brax, Gaussian actions, T = 200)",
-            tuple(Setting(f"rho={rho}", "halfcheetah-dir", {"rho": rho}) for rho in (0.0, 0.05)),
-            ("ts", "rnn", "ti", "import-b0", "import", "informed"),
-            paper_env_steps=10_000_000,
-            quick_env_steps=1_000_000,
-            grid=HALFCHEETAH_GRID,
-            quick_grid=HALFCHEETAH_QUICK_GRID,
-            eval_episodes=16,
-            eval_every=40,
-        ),
+        _halfcheetah("halfcheetah-vel", "HalfCheetahVel, target velocity as mu"),
+        _halfcheetah("halfcheetah-dir", "HalfCheetahDir, running direction as mu"),
     )
 }

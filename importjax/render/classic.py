@@ -120,10 +120,35 @@ def pendulum_scene(state, task: np.ndarray, action: np.ndarray, task_scale: floa
     return image
 
 
+def observation_scene(obs: np.ndarray) -> Image.Image:
+    """Any family's frame: its observation's values as bars around zero (a family without a drawing)."""
+    image, draw = _scene()
+    values = np.ravel(obs)[:48]
+    scale = max(float(np.max(np.abs(values), initial=0.0)), 1e-6)
+    width = (WIDTH - 20) / max(len(values), 1)
+    middle = HEIGHT // 2
+    draw.line([(10, middle), (WIDTH - 10, middle)], fill="grey")
+    for i, value in enumerate(values):
+        top = middle - (HEIGHT // 2 - 20) * float(value) / scale
+        left = 10 + i * width
+        draw.rectangle(
+            [left + 1, min(top, middle), left + width - 1, max(top, middle)],
+            fill=canvas.diverging(value / scale),
+        )
+    draw.text(
+        (10, HEIGHT - 16),
+        f"observation ({np.size(obs)} values, |max| {scale:.3g})",
+        fill="black",
+        font=canvas.font(),
+    )
+    return image
+
+
 def frames(
     env, env_params, episodes, episode: int, steps: list[canvas.Step], family: str
 ) -> list[Image.Image]:
-    """One episode's frames of cartpole, cartpole-task, acrobot or pendulum."""
+    """One episode's frames of cartpole, cartpole-task, acrobot or pendulum; of any other family, its
+    observations (`observation_scene`)."""
     states = jax.tree.map(np.asarray, episodes.episode(episode).states)
     out = []
     for t, step in enumerate(steps):
@@ -132,7 +157,9 @@ def frames(
             scene = cartpole_scene(state, np.asarray(env.dynamics(state)), step.action)
         elif family == "acrobot":
             scene = acrobot_scene(state, step.task, step.action, float(env_params.task_scale))
-        else:
+        elif family == "pendulum":
             scene = pendulum_scene(state, step.task, step.action, float(env_params.task_scale))
+        else:
+            scene = observation_scene(np.asarray(episodes.observations[episode, t]))
         out.append(canvas.compose(step, scene))
     return out
