@@ -152,8 +152,18 @@ def probe_ratio(rows: list[dict]) -> str:
     return f"At 256 episodes per update IMPORT(β>0) trains at {ratios} the probe's rate ({cite(found[-1])})."
 
 
+def diagnostics_cost(rows: list[dict]) -> str:
+    with_them, without = (latest(rows, "throughput.py", commit=c) for c in ("71ceef4", "5cc6b60"))
+    return (
+        "Recording the training diagnostics costs no measurable throughput: Table 1's benchmark ran "
+        f"{rate(with_them['env_steps_per_s'])} env steps/s with them ({cite(with_them)}) and "
+        f"{rate(without['env_steps_per_s'])} without ({cite(without)}), back to back; runs spread more."
+    )
+
+
 FINDINGS = (
     table_now,
+    diagnostics_cost,
     compile_bound,
     randoms_ahead,
     optimization_level,

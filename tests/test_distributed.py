@@ -183,6 +183,7 @@ with PeerWatch(1.0, "lost", interval=0.1):
 """
 
 
+@pytest.mark.slow  # a group of two compiling for longer than the peer timeout
 def test_a_compile_longer_than_the_peer_timeout_is_no_lost_peer():
     address = f"127.0.0.1:{free_port()}"
     uncached = {k: v for k, v in ENV.items() if not k.startswith("JAX_COMPILATION_CACHE")}

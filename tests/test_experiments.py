@@ -182,3 +182,8 @@ def test_merge_runs_pool_selects_over_the_configurations_of_both_runs(order, tmp
     )
     with pytest.raises(SystemExit, match="'rnn' configuration .* is in two directories"):
         runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+
+
+def test_benchmarks_md_is_what_its_script_writes_from_the_log():
+    done = subprocess.run([sys.executable, "benchmarks/render.py", "--check"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr

@@ -77,7 +77,8 @@ def take_inodes(point: Path) -> Path:
     return folder
 
 
-@pytest.mark.parametrize("full", ["bytes", "inodes"])
+# The default suite runs one case of each fault; the others run with -m slow (the same mechanism).
+@pytest.mark.parametrize("full", ["bytes", pytest.param("inodes", marks=pytest.mark.slow)])
 def test_a_disk_full_after_a_checkpoint_stops_in_one_line_and_resume_equals_an_uninterrupted_run(
     disk, reference, full, capfd
 ):
@@ -123,7 +124,16 @@ def test_a_run_is_refused_in_one_line_where_its_first_checkpoint_would_not_fit(d
     assert not (disk / "run").exists()
 
 
-@pytest.mark.parametrize("name", ["curves.npz", "table.md", "curves.png", "summary.json", "config.json"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "curves.npz",
+        *(
+            pytest.param(n, marks=pytest.mark.slow)
+            for n in ("table.md", "curves.png", "summary.json", "config.json")
+        ),
+    ],
+)
 def test_a_failed_results_write_stops_in_one_line_and_resume_equals_an_uninterrupted_run(
     tmp_path, reference, name, monkeypatch, capsys
 ):
@@ -155,7 +165,9 @@ def test_a_failed_results_write_stops_in_one_line_and_resume_equals_an_uninterru
     assert same_results(reference, out)
 
 
-@pytest.mark.parametrize("damage", ["truncated", "missing shard", "foreign"])
+@pytest.mark.parametrize(
+    "damage", ["truncated", *(pytest.param(d, marks=pytest.mark.slow) for d in ("missing shard", "foreign"))]
+)
 def test_a_damaged_newest_checkpoint_is_skipped_in_one_line(tmp_path, reference, damage, capsys):
     out = tmp_path / "run"
     shutil.copytree(reference, out)

@@ -322,6 +322,7 @@ def test_the_watchdog_ends_an_idle_process_and_spares_a_busy_one():
     assert busy.returncode == 0 and busy.stdout.strip() == "finished"
 
 
+@pytest.mark.slow  # a maze reproduction's chunk; a sweep's early failure is in the default suite
 def test_a_reproduction_that_fails_before_its_first_checkpoint_leaves_nothing(tmp_path):
     out = tmp_path / "maze"
 

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 SCRIPT = """
 import json, jax, importjax
@@ -31,6 +32,7 @@ def run(devices: int) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow  # two processes of their own with 1 and 2 virtual devices, about a minute
 def test_two_devices_equal_one():
     one, two = run(1), run(2)
     assert one["devices"] == 1 and two["devices"] == 2

@@ -26,6 +26,10 @@ SPEC = dict(
 )  # fmt: skip
 
 
+# Every test of this file on one xdist worker (`--dist loadgroup`): the run is trained once.
+pytestmark = pytest.mark.xdist_group("trained")
+
+
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("trained") / "run"
