@@ -140,7 +140,10 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
             [(label, d, m, ref) for label, d in pendulum for m, ref in _against(d)],
         ),
         (
-            "HalfCheetahVel, target velocity as μ (brax), made at 1d66b60: μ only in the reward, r_{t−1} not observed, so no history identifies μ; halfcheetah-vel observes r_{t−1}",
+            (
+                "HalfCheetahVel, target velocity as μ (brax), made at 1d66b60: μ only in the reward, "
+                "r_{t−1} not observed, so no history identifies μ; halfcheetah-vel observes r_{t−1}"
+            ),
             "IMPORT(β>0)",
             [(label, d, m, ref) for label, d in cheetah for m, ref in _against(d)],
         ),
