@@ -2,7 +2,7 @@
 
     python benchmarks/throughput.py --scenario bandit --envs 256 --runs 4 --updates 40
 prints one JSON line per scenario: env_steps_per_s (compile excluded), compile_s, run_s, peak memory.
-BENCHMARKS.md compares it with a lean reference probe run in the same sitting.
+BENCHMARKS.md compares it with a lean reference probe run back to back on the same machine.
 `--optimization-level N` compiles at XLA's `xla_backend_optimization_level` N instead of the execution
 policy's (2 on the CPU; XLA's default is 3); `--xla-option NAME=VALUE` (repeatable) sets any other.
 
