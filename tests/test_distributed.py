@@ -11,9 +11,11 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from importjax.cli.group import group_from_argv
+from importjax.io.curves import read_curves
 from importjax.sweeps.distributed import ProcessGroup, ProcessGroupError
 
 from tiny import TINY_ENV, TINY_GRID
@@ -86,7 +88,21 @@ def run_one(args: list[str]) -> subprocess.CompletedProcess:
 
 
 def same_results(a: Path, b: Path) -> bool:
-    return all((a / name).read_bytes() == (b / name).read_bytes() for name in ("summary.json", "curves.npz"))
+    """The same summary.json and records, bit for bit; the diagnostics to float rounding (a program
+    partitioned over processes may sum a norm or an entropy in another order)."""
+    if (a / "summary.json").read_bytes() != (b / "summary.json").read_bytes():
+        return False
+    first, second = read_curves(a / "curves.npz"), read_curves(b / "curves.npz")
+    for method, result in first.items():
+        other = second[method]
+        if not all(
+            np.array_equal(getattr(result, f), getattr(other, f))
+            for f in ("env_steps", "val_return", "test_return", "valid")
+        ):
+            return False
+        for name, values in result.diagnostics.items():
+            np.testing.assert_allclose(other.diagnostics[name], values, rtol=1e-5, atol=1e-5)
+    return True
 
 
 @pytest.mark.slow  # five processes, 2-4 minutes; the default suite runs a group in the test below
@@ -233,3 +249,19 @@ def test_a_bad_group_option_is_refused_before_jax_starts():
     process = run_one(["sweep", "--num-processes", "2", "--process-id", "5", "--coordinator-address", "h:1"])
     assert process.returncode == 2
     assert process.stderr.strip() == "importjax: error: --process-id: got 5, allowed: an integer in [0, 1]"
+
+
+@pytest.mark.slow  # a group of two and one process, TS (its sampler's loop reduces over the run axis)
+def test_a_group_trains_two_ts_groups_as_one_process_does(tmp_path):
+    """Two shape groups of TS (M = 4 and 8): under several processes the groups run one at a time
+    (`ExecutionPolicy`), and the group's results are the single process's, byte for byte."""
+    sweep = ["sweep", "--env", "bandit", "--methods", "ts", "--seeds", "3", "--env-option"]
+    sweep += [*(f"{key}={value}" for key, value in TINY_ENV.items()), "--grid", "episodes_per_update=4,8"]
+    sweep += ["hidden_size=8", "task_embedding_size=4", "--eval-every", "5", "--eval-episodes", "10"]
+    sweep += ["--evals-per-chunk", "1", "--quiet", "--total-env-steps", "1200"]
+    one, two = tmp_path / "one", tmp_path / "two"
+    for status, _, err in finish(start_group([*sweep, "--out", str(two)])):
+        assert status == 0, err
+    single = subprocess.run([*COMMAND, *sweep, "--out", str(one)], env=ENV, capture_output=True, text=True)
+    assert single.returncode == 0, single.stderr
+    assert same_results(one, two)
