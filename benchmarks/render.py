@@ -250,7 +250,7 @@ def render(rows: list[dict]) -> str:
         "",
         "Written by `python benchmarks/render.py` from `benchmarks/results.jsonl`; `--log` on a benchmark's "
         "command appends its row. All rows: 2-core CPUs, named as /proc/cpuinfo does (/family where "
-        "recorded, ? where not); †: cores shared with other work, compare only rows of the same date and machine.",
+        "recorded, ? where not); †: cores shared with other work; compare rows of one date and machine.",
         "",
     ]
     for section in SECTIONS:
