@@ -228,7 +228,8 @@ def reproduction() -> str:
         "# Reproduction of the paper's experiments",
         "",
         "Written by `python experiments/reproduction.py` from the committed `summary.json`, `table.md` and "
-        "`config.json` files under `experiments/results/` and the paper's values in `importjax/presets.py`; "
+        "`config.json` files under `experiments/results/` and the paper's values in "
+        "`importjax/paper/presets.py`; "
         "`--check` tells whether this file is current. Each results directory's `README.md` gives its "
         "command, code commit, wall time and machine.",
         "",

@@ -14,7 +14,9 @@ import importjax
 from envs_jax.core import TEST
 from importjax.cli.main import main
 from importjax.io.curves import read_curves
+from importjax.io.report import seed_series
 from importjax.io.runner import RunOptions
+from importjax.sweeps.results import config_label
 
 from tiny import TINY_ENV, TINY_GRID
 
@@ -130,6 +132,22 @@ def test_every_record_carries_the_methods_diagnostics(run_dir, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["plot", str(run_dir), "--metric", "entropie"])
     assert exit_info.value.code == 2 and "allowed: test_return, val_return" in capsys.readouterr().err
+
+
+def test_per_seed_curves_are_each_seeds_own_records(run_dir):
+    summary, curves = json.loads((run_dir / "summary.json").read_text()), read_curves(run_dir / "curves.npz")
+    result = curves["import"]
+    c = [config_label(config) for config in result.configs].index(
+        config_label(summary["methods"]["import"]["best_config"])
+    )
+    series = seed_series(summary, curves, "entropy")["import"]
+    assert len(series) == result.valid.shape[1]
+    for seed, run in enumerate(series):
+        valid = result.valid[c, seed] & np.isfinite(result.diagnostics["entropy"][c, seed])
+        np.testing.assert_array_equal(run[:, 0], result.env_steps[c, seed][valid])
+        np.testing.assert_array_equal(run[:, 1], result.diagnostics["entropy"][c, seed][valid])
+    main(["plot", str(run_dir), "--metric", "entropy", "--per-seed"])
+    assert (run_dir / "curves-entropy-per-seed.png").stat().st_size > 0
 
 
 def test_rollout_renders_the_selected_policy(run_dir, tmp_path):

@@ -250,13 +250,17 @@ def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
     print(table)
 
 
-def plot(directory: Annotated[Path, tyro.conf.Positional], metric: str = "test_return") -> None:
+def plot(
+    directory: Annotated[Path, tyro.conf.Positional], metric: str = "test_return", per_seed: bool = False
+) -> None:
     """Re-render curves.png of a run directory (each setting of a reproduction) from its curves, or
     another metric's curves to curves-METRIC.png.
 
     Args:
         metric: test_return, val_return, or a diagnostic the records hold (entropy, grad_norm,
             critic_loss, train_return, loss, a loss term, informed_val_return, ...).
+        per_seed: one line per seed of each method's selected configuration instead of the mean ± std,
+            to curves[-METRIC]-per-seed.png.
     """
     run = RunDirectory.load(directory)
     targets = run.settings() if run.kind == "reproduction" else [run]
@@ -271,8 +275,9 @@ def plot(directory: Annotated[Path, tyro.conf.Positional], metric: str = "test_r
         if metric not in metrics(curves):
             raise SweepError(f"--metric: got {metric!r}, allowed: {', '.join(metrics(curves))}")
         title = results_title(summary, curves, target.setting)
-        path = target.path / ("curves.png" if metric == "test_return" else f"curves-{metric}.png")
-        plot_curves(path, summary, curves, title, metric)
+        stem = "curves" if metric == "test_return" else f"curves-{metric}"
+        path = target.path / (f"{stem}-per-seed.png" if per_seed else f"{stem}.png")
+        plot_curves(path, summary, curves, title, metric, per_seed)
         print(f"wrote {path}")
 
 

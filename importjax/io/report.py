@@ -18,6 +18,8 @@ from importjax.sweeps.results import MethodResult, SweepResult, config_label
 from importjax.sweeps.selection import smooth
 from importjax.systems.methods import METHODS
 
+SEED_STYLES = ("-", "--", ":", "-.")
+
 
 def method_label(method: str) -> str:
     """A method's row label (its id if it is not a method of this version)."""
@@ -70,12 +72,12 @@ def metrics(methods: dict[str, MethodResult]) -> list[str]:
     return ["test_return", "val_return", *sorted({m for r in methods.values() for m in r.diagnostics})]
 
 
-def best_curves(
+def seed_series(
     summary: dict[str, Any], methods: dict[str, MethodResult], metric: str = "test_return"
-) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Per method, its selected config's curve of `metric`: (env_steps grid, mean, std) over seeds, each
-    seed smoothed with a window of 11 and interpolated onto a common env-step grid."""
-    curves = {}
+) -> dict[str, list[np.ndarray]]:
+    """Per method, each seed's (evaluations, 2) array of (env steps, `metric`) for its selected config,
+    the evaluations that hold a finite value only."""
+    series = {}
     for method, entry in summary["methods"].items():
         result = methods.get(method)
         if entry["best_config"] is None or result is None or metric_values(result, metric) is None:
@@ -86,13 +88,23 @@ def best_curves(
             continue
         c = labels.index(label)
         values = metric_values(result, metric)
-        series = [
+        runs = [
             np.stack([result.env_steps[c, s][keep], values[c, s][keep]], 1)
             for s, valid in enumerate(result.valid[c])
             if (keep := valid & np.isfinite(values[c, s])).any()
         ]
-        if not series:
-            continue
+        if runs:
+            series[method] = runs
+    return series
+
+
+def best_curves(
+    summary: dict[str, Any], methods: dict[str, MethodResult], metric: str = "test_return"
+) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per method, its selected config's curve of `metric`: (env_steps grid, mean, std) over seeds, each
+    seed smoothed with a window of 11 and interpolated onto a common env-step grid."""
+    curves = {}
+    for method, series in seed_series(summary, methods, metric).items():
         if all(len(s) == 1 for s in series):  # a non-learning baseline: one value per seed
             values = np.array([s[0, 1] for s in series])
             grid = np.array([0.0, float(summary["total_env_steps"])])
@@ -107,9 +119,10 @@ def best_curves(
 
 def plot_curves(
     path: Path, summary: dict[str, Any], methods: dict[str, MethodResult], title: str = "",
-    metric: str = "test_return",
+    metric: str = "test_return", per_seed: bool = False,
 ) -> None:  # fmt: skip
-    """curves.png: `metric` (the test return) vs env steps, mean ± std over seeds, one line per method."""
+    """curves.png: `metric` (the test return) vs env steps, mean ± std over seeds, one line per method;
+    with `per_seed`, one line per seed (smoothed as the mean is), so a seed that fails stands out."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -117,10 +130,18 @@ def plot_curves(
     fig = Figure(figsize=(6.4, 4.2), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.subplots()
-    for method, (x, mean, std) in best_curves(summary, methods, metric).items():
-        style = "--" if method in METHODS and METHODS[method].reference else "-"
-        (line,) = ax.plot(x, mean, style, label=method_label(method))
-        ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2)
+    if per_seed:
+        for method, series in seed_series(summary, methods, metric).items():
+            colour = None  # one colour per method, one line style per seed
+            for seed, run in enumerate(series):
+                style, label = SEED_STYLES[seed % len(SEED_STYLES)], f"{method_label(method)} seed {seed}"
+                (line,) = ax.plot(run[:, 0], smooth(run[:, 1]), style, color=colour, lw=1, label=label)
+                colour = line.get_color()
+    else:
+        for method, (x, mean, std) in best_curves(summary, methods, metric).items():
+            style = "--" if method in METHODS and METHODS[method].reference else "-"
+            (line,) = ax.plot(x, mean, style, label=method_label(method))
+            ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("environment steps")
     ax.set_ylabel(metric.replace("_", " "))
     ax.set_title(title or summary["env"].get("name", ""))
