@@ -9,6 +9,8 @@ from gymnax.environments import spaces
 
 import envs_jax
 from importjax.networks.actions import Categorical, Gaussian, action_head
+from importjax.sweeps.plan import plan
+from importjax.sweeps.spec import SweepError, SweepSpec
 from importjax.systems.methods import METHODS
 from importjax.systems.problems import make_problem
 
@@ -62,3 +64,21 @@ def test_a_gaussian_policy_head_starts_at_unit_std_and_acts_in_the_box():
     # The previous actions are the samples (the GRU reads them clipped, `as_input`), zero at the start.
     np.testing.assert_array_equal(trajectory.prev_actions[0], 0.0)
     np.testing.assert_array_equal(trajectory.prev_actions[1:], trajectory.actions[:-1])
+
+
+def test_init_log_std_sets_where_a_gaussian_policy_starts_and_is_a_grid_key():
+    problem = make_problem("pendulum", {"max_steps_in_episode": 10})
+    method = METHODS["informed"](
+        problem, problem.shape(hidden_size=8, task_embedding_size=4, init_log_std=-1.5)
+    )
+    params = method.init(jax.random.PRNGKey(0))
+    np.testing.assert_array_equal(params["policy_head"]["params"]["log_std"], [-1.5])
+    trajectory = method.collect(method.informed_policy, params, jax.random.PRNGKey(1), 4)
+    np.testing.assert_array_equal(trajectory.policy_outputs[..., 1], -1.5)  # std e^-1.5 on every step
+    # In a grid it is a shape key: one program per value, shown in the labels only when gridded.
+    plans = plan(problem, ["import", "rnn"], {"init_log_std": [-1.0, 0.0]})
+    assert [g.shape.init_log_std for g in plans["import"].groups] == [-1.0, 0.0]
+    assert [c["init_log_std"] for c in plans["rnn"].configs] == [-1.0, 0.0]
+    assert "init_log_std" not in plan(problem, ["rnn"], {"lr": [1e-3]})["rnn"].configs[0]
+    with pytest.raises(SweepError, match=r"^grid.init_log_std: bandit's actions are discrete"):
+        SweepSpec(env="bandit", methods=("rnn",), grid={"init_log_std": [-1.0]})

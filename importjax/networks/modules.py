@@ -135,20 +135,23 @@ class HistoryEncoder(nn.Module):
 
 class Head(nn.Module):
     """A head reading its own state block and a latent: block(concat(block(s), latent)) -> linear,
-    followed by `state_independent` learned outputs (a Gaussian policy's log-std, initialised at 0)."""
+    followed by `state_independent` learned outputs (a Gaussian policy's log-std, from `init_log_std`)."""
 
     hidden_size: int
     outputs: int
     image: bool = False  # s_t is an image
     state_independent: int = 0
     convolution: str = "xla"  # how the pixel encoder's convolutions are computed (`CONVOLUTIONS`)
+    init_log_std: float = 0.0
 
     def setup(self):
         self.state_block = state_block(self.hidden_size, self.image, self.convolution)
         self.hidden_block = MLPBlock(self.hidden_size)
         self.output = nn.Dense(self.outputs)
         if self.state_independent:
-            self.log_std = self.param("log_std", nn.initializers.zeros, (self.state_independent,))
+            self.log_std = self.param(
+                "log_std", nn.initializers.constant(self.init_log_std), (self.state_independent,)
+            )
 
     def __call__(self, obs: jax.Array, latent: jax.Array) -> jax.Array:
         return self.from_embedding(self.embed_state(obs), latent)
@@ -196,6 +199,7 @@ class Networks:
     belief_kind: str
     hidden_size: int = 32
     task_embedding_size: int = 32
+    init_log_std: float = 0.0  # the policy head's, where actions are continuous
     convolution: str = "xla"  # how pixel encoders compute their convolutions (`CONVOLUTIONS`)
 
     @property
@@ -211,7 +215,9 @@ class Networks:
             "history_encoder": HistoryEncoder(self.hidden_size, head, image, convolution),
             "history_embedding": MLPBlock(self.task_embedding_size),
             "task_embedding": TaskEmbedding(self.task_embedding_size),
-            "policy_head": Head(self.hidden_size, head.mean_size, image, head.log_std_size, convolution),
+            "policy_head": Head(
+                self.hidden_size, head.mean_size, image, head.log_std_size, convolution, self.init_log_std
+            ),
             "critic": Head(self.hidden_size, 1, image, convolution=convolution),
             "belief": BeliefHead(self.belief_kind, self.task_dim),
         }

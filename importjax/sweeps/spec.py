@@ -122,6 +122,11 @@ class SweepSpec:
             if families is not None and self.env not in families:
                 raise SweepError(f"methods: {name!r} runs on {', '.join(families)} only, not {self.env!r}")
         set_field(self, "env_options", type(problem.env).check_options(self.env_options))
+        if "init_log_std" in self.grid and not problem.action_head.log_std_size:
+            raise SweepError(
+                f"grid.init_log_std: {self.env}'s actions are discrete, its policy has no log-std; "
+                "allowed: init_log_std only for a family with continuous (Box) actions"
+            )
         for name in self.methods:
             if "informed_fraction" in METHODS[name].shape_keys:
                 for config in method_configs(METHODS[name], problem, self.grid):

@@ -37,6 +37,9 @@ class Shape:
     episodes_per_update: int = 32
     informed_fraction: float = 0.5
     return_steps: int = 0  # L of Algorithm 2's L-step returns (A2C); 0: Monte-Carlo returns
+    # A Gaussian head's log-std at initialisation: how widely a continuous-action policy explores at
+    # first. It sets parameters, not array sizes, but is one value per program like the sizes.
+    init_log_std: float = 0.0
 
     def split_episodes(self) -> tuple[int, int]:
         """(history episodes, informed episodes) of an update: (1 − λ)·M and λ·M."""
@@ -59,6 +62,7 @@ GRID_DOMAINS: dict[str, Domain] = {
     "episodes_per_update": integer(1, 65_536),
     "informed_fraction": real(0.0, 1.0, low_open=True, high_open=True),
     "return_steps": integer(0, 100_000),  # 0: Monte-Carlo
+    "init_log_std": real(-10.0, 10.0),
 }
 
 VALUE_KEYS = tuple(f.name for f in dataclasses.fields(HParams))
@@ -66,7 +70,7 @@ SHAPE_KEYS = tuple(f.name for f in dataclasses.fields(Shape))
 GRID_KEYS = VALUE_KEYS + SHAPE_KEYS
 INTEGER_SHAPE_KEYS = ("hidden_size", "task_embedding_size", "episodes_per_update", "return_steps")
 # Keys a configuration shows (in summary.json and curves.csv) only when the grid names them.
-OPTIONAL_KEYS = ("return_steps", "reward_scale")
+OPTIONAL_KEYS = ("return_steps", "reward_scale", "init_log_std")
 # Keys that act only through the critic: REINFORCE (no critic) neither crosses nor shows them.
 CRITIC_KEYS = ("critic_coef", "return_steps")
 

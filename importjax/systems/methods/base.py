@@ -34,6 +34,7 @@ INFORMED_BUFFER_SHAPE_KEYS = (
     "episodes_per_update",
     "informed_fraction",
     "return_steps",
+    "init_log_std",
 )
 
 
@@ -45,7 +46,12 @@ class Method:
     groups: ClassVar[tuple[str, ...]]  # parameter groups it trains (the critic only under A2C)
     # Grid keys that change this method's behaviour (others are ignored in its grid).
     value_keys: ClassVar[tuple[str, ...]] = ("lr", "entropy_coef", "critic_coef", "gamma", "reward_scale")
-    shape_keys: ClassVar[tuple[str, ...]] = ("hidden_size", "episodes_per_update", "return_steps")
+    shape_keys: ClassVar[tuple[str, ...]] = (
+        "hidden_size",
+        "episodes_per_update",
+        "return_steps",
+        "init_log_std",
+    )
     # Values this method always uses, whatever the grid says (IMPORT(β=0) fixes β).
     fixed_values: ClassVar[dict[str, float]] = {}
     # Grid values tried when the sweep's grid names none of these keys (UCB's exploration constant).
@@ -72,6 +78,7 @@ class Method:
             belief_kind=problem.defaults.belief_kind,
             hidden_size=shape.hidden_size,
             task_embedding_size=shape.task_embedding_size,
+            init_log_std=shape.init_log_std,
             convolution=problem.convolution,
         )
 

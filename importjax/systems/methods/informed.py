@@ -8,7 +8,7 @@ class Informed(Method):
     label = "Informed (oracle)"
     reference = True
     groups = ("task_embedding", "policy_head", "critic")
-    shape_keys = ("hidden_size", "task_embedding_size", "episodes_per_update", "return_steps")
+    shape_keys = ("hidden_size", "task_embedding_size", "episodes_per_update", "return_steps", "init_log_std")
 
     @property
     def latent_size(self):
