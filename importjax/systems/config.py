@@ -69,7 +69,7 @@ VALUE_KEYS = tuple(f.name for f in dataclasses.fields(HParams))
 SHAPE_KEYS = tuple(f.name for f in dataclasses.fields(Shape))
 GRID_KEYS = VALUE_KEYS + SHAPE_KEYS
 INTEGER_SHAPE_KEYS = ("hidden_size", "task_embedding_size", "episodes_per_update", "return_steps")
-# Keys a configuration shows (in summary.json and curves.csv) only when the grid names them.
+# Keys a configuration shows (in summary.json and curves.npz) only when the grid names them.
 OPTIONAL_KEYS = ("return_steps", "reward_scale", "init_log_std")
 # Keys that act only through the critic: REINFORCE (no critic) neither crosses nor shows them.
 CRITIC_KEYS = ("critic_coef", "return_steps")
