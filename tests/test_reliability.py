@@ -15,7 +15,10 @@ import pytest
 
 import importjax
 from importjax.cli.main import main
+from importjax.io.checkpoints import checkpoint_manager, restore_latest
+from importjax.io.directory import RunDirectory
 from importjax.io.report import write_atomic
+from importjax.sweeps.sweep import Sweep
 
 from tiny import tiny_cli_args
 
@@ -69,6 +72,23 @@ def test_corrupted_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, ca
     main([*SWEEP, *budget, "--out", str(out), "--resume"])
     assert "unreadable" not in capsys.readouterr().err
     assert {name: (out / name).read_bytes() for name in expected} == expected
+
+
+def test_results_so_far_read_the_steps_a_run_still_going_has_now(tmp_path):
+    out = tmp_path / "run"
+    main([*SWEEP, "--total-env-steps", "2000", "--out", str(out)])
+    (out / "summary.json").unlink()  # as if still going
+    run = RunDirectory.load(out)
+    sweep = Sweep.create(run.spec, check_memory=False)
+    sweep.start()
+    manager = checkpoint_manager(out, read_only=True)  # lists the two steps there are now
+    # The run goes on: it writes two newer checkpoints and removes the two listed.
+    for step in finished_steps(out):
+        (out / "checkpoints" / str(step)).rename(out / "checkpoints" / str(step + 100))
+    try:
+        assert restore_latest(manager, sweep) > 0
+    finally:
+        manager.close()
 
 
 def test_a_diverging_config_is_reported_and_the_others_are_untouched():

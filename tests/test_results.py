@@ -1,4 +1,4 @@
-"""Configuration labels (curves.npz, summary.json): distinct configurations, distinct labels, read back exactly."""
+"""Configuration labels (curves.npz, summary.json): distinct, and read back exactly."""
 
 import pytest
 

@@ -118,6 +118,9 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool
     be read, `RunDirectoryError` names the directory and nothing is changed.
     """
     states, _ = sweep.state_tree()  # the live (freshly initialised) states give the structure
+    # The steps as they are now, not as when the manager was made: a run still going (read by `report`)
+    # replaces its two checkpoints every chunk, and those listed then may be gone.
+    manager.reload()
     root, steps = Path(manager.directory), sorted(manager.all_steps(), reverse=True)
     if not steps:
         return 0
@@ -213,6 +216,8 @@ def _check_like(metadata: Any, live: Any) -> None:
     before restoring, as Orbax's own mismatch errors leave unraisable exceptions behind."""
     import jax
 
+    if getattr(metadata, "item_metadata", metadata) is None:  # Orbax's answer for a missing directory
+        raise ValueError("its states' array metadata is missing")
     tree = getattr(getattr(metadata, "item_metadata", metadata), "tree", metadata)
 
     def signature(leaves):
