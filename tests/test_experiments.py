@@ -87,6 +87,22 @@ def test_reproduction_md_is_what_its_script_writes():
     assert done.returncode == 0, done.stdout + done.stderr
 
 
+def test_per_seed_tables_are_what_their_script_writes(tmp_path, monkeypatch, capsys):
+    committed = sorted(Path("experiments/results").rglob("per-seed-*.md"))
+    assert committed
+    for table in committed:
+        out = tmp_path / table.parent.name
+        out.mkdir()
+        for name in ("summary.json", "curves.npz"):
+            (out / name).write_bytes((table.parent / name).read_bytes())
+        method = table.stem.removeprefix("per-seed-")
+        budgets = [cell.replace(",", "") for cell in table.read_text().splitlines()[2].split(" | ")[2:]]
+        budgets[-1] = budgets[-1].rstrip(" |")
+        monkeypatch.setattr(sys, "argv", ["per_seed.py", str(out), "--method", method, "--at", *budgets])
+        runpy.run_path("experiments/per_seed.py", run_name="__main__")
+        assert (out / table.name).read_text() == table.read_text() == capsys.readouterr().out
+
+
 def test_merge_runs_puts_each_method_of_separate_runs_in_one_table(tmp_path, monkeypatch, capsys):
     oracle = "experiments/results/ablations/maze3d-a-informed-entropy1e-2-lr3e-4-3e6"
     import_ = "experiments/results/maze3d-a-import-3e6"
