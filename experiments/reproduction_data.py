@@ -131,6 +131,8 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
         "pendulum-oracle-default-physics",
         "halfcheetah-vel-oracle-fixed-target",
     )
+    acrobot = "acrobot-import-rho0.01-6e6"
+    changed = (("λ_h 10⁻³", "entropy1e-3"), ("λ_h 10⁻¹", "entropy0.1"), ("η 10⁻³", "lr1e-3"), ("L = 20", "l20"))
     pendulum = [(f"ρ={r}", f"pendulum-1e7/rho_{r}") for r in (0.0, 0.05)]
     cheetah = [(f"ρ={r}", f"halfcheetah-vel-1e6/rho_{r}") for r in (0.0, 0.05)]
     return [
@@ -146,6 +148,16 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
             ),
             "IMPORT(β>0)",
             [(label, d, m, ref) for label, d in cheetah for m, ref in _against(d)],
+        ),
+        (
+            "Acrobot ρ = 0.01, IMPORT(β>0), one value of the preset's configuration changed (3 seeds, 6·10⁶)",
+            "the preset's configuration",
+            [("the preset's, at c3237c0", T3[0.01], "import", (acrobot, "import"))]
+            + [
+                (label, f"acrobot-import-{name}-rho0.01-6e6", "import", (acrobot, "import"))
+                for label, name in changed
+                if (RESULTS / f"acrobot-import-{name}-rho0.01-6e6").is_dir()
+            ],
         ),
         (
             "IMPORT on the mazes against the informed oracle, told μ",
