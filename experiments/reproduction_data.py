@@ -132,7 +132,12 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
         "halfcheetah-vel-oracle-fixed-target",
     )
     acrobot = "acrobot-import-rho0.01-6e6"
-    changed = (("λ_h 10⁻³", "entropy1e-3"), ("λ_h 10⁻¹", "entropy0.1"), ("η 10⁻³", "lr1e-3"), ("L = 20", "l20"))
+    changed = (
+        ("λ_h 10⁻³", "entropy1e-3"),
+        ("λ_h 10⁻¹", "entropy0.1"),
+        ("η 10⁻³", "lr1e-3"),
+        ("L = 20", "l20"),
+    )
     pendulum = [(f"ρ={r}", f"pendulum-1e7/rho_{r}") for r in (0.0, 0.05)]
     cheetah = [(f"ρ={r}", f"halfcheetah-vel-1e6/rho_{r}") for r in (0.0, 0.05)]
     return [
