@@ -150,7 +150,16 @@ def plot_curves(
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png")
-    write_atomic(path, buffer.getvalue())
+    write_atomic(path, palette_png(buffer.getvalue()))
+
+
+def palette_png(png: bytes) -> bytes:
+    """`png` with a 256-colour palette: a third of the bytes of matplotlib's RGBA, no visible change."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.open(io.BytesIO(png)).convert("RGB").quantize(256).save(buffer, format="PNG", optimize=True)
+    return buffer.getvalue()
 
 
 def results_title(summary: dict[str, Any], methods: dict[str, MethodResult], name: str | None = None) -> str:
