@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import re
 import sys
@@ -34,6 +35,14 @@ from reproduction_data import (  # noqa: E402
 from reproduction_dirs import readme, table  # noqa: E402
 
 from importjax.paper.presets import PRESETS  # noqa: E402
+from importjax.systems.config import HParams, Shape  # noqa: E402
+
+DEFAULTS = {
+    f.name: f.default
+    for cls in (HParams, Shape)
+    for f in dataclasses.fields(cls)
+    if f.default is not dataclasses.MISSING
+}
 
 
 def fmt(c: tuple[float, float]) -> str:
@@ -152,11 +161,19 @@ def trained(directory: str) -> list[dict]:
 
 
 def grid_text(configs: list[dict]) -> str:
-    by_method: dict[str, dict[str, set]] = {}
+    """Per method, the values each grid key took over the pooled configs; a key that some of a method's
+    configs leave out stands at its default there (HParams' or Shape's)."""
+    grids: dict[str, list[dict]] = {}
     for config in configs:
         for method in config["methods"]:
-            for key, values in (config.get("grid") or {}).items():
-                by_method.setdefault(method, {}).setdefault(key, set()).update(values)
+            grids.setdefault(method, []).append(config.get("grid") or {})
+    by_method: dict[str, dict[str, set]] = {}
+    for method, method_grids in grids.items():
+        keys = {k for g in method_grids for k in g}
+        for key in keys:
+            values = by_method.setdefault(method, {}).setdefault(key, set())
+            for g in method_grids:
+                values.update(g[key] if key in g else [DEFAULTS[key]])
     groups: dict[str, list[str]] = {}
     for method, grid in by_method.items():
         if method in ("ucb", "sw-ucb"):
