@@ -101,6 +101,19 @@ def test_the_selected_policy_acts_in_a_plain_gymnax_loop_and_under_vmap(run_dir)
     )
 
 
+def test_a_run_still_training_loads_with_its_records_so_far(run_dir, tmp_path):
+    out = tmp_path / "run"
+    assert importjax.sweep(**SPEC, out=out, options=RunOptions(stop_after=1)) is None
+    run = importjax.load(out)
+    so_far, finished = run.curves()["import"], importjax.load(run_dir).curves()["import"]
+    assert not (out / "summary.json").exists() and 0 < so_far.env_steps.max() < SPEC["total_env_steps"]
+    evals = so_far.val_return.shape[-1]  # the first chunk's evaluations, the finished run's first ones
+    assert so_far.valid.all() and 0 < evals < finished.val_return.shape[-1]
+    np.testing.assert_array_equal(so_far.val_return, finished.val_return[..., :evals])
+    assert run.summary()["methods"].keys() == {"import", "rnn", "ucb"}
+    assert run.policy("import").method == "import"
+
+
 def test_the_loader_refuses_what_the_run_does_not_hold_in_one_line(run_dir):
     run = importjax.load(run_dir)
     for call, field in (

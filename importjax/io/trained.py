@@ -81,10 +81,12 @@ class Run:
         return self.directory.path
 
     def summary(self) -> dict[str, Any]:
-        return self.directory.summary()
+        """summary.json's document; for a run still training, its results at the latest checkpoint."""
+        return self.directory.summary() if self.directory.finished else self.sweep().result().summary()
 
     def curves(self) -> dict[str, MethodResult]:
-        return self.directory.curves()
+        """Every evaluation record by method; for a run still training, those up to its latest checkpoint."""
+        return self.directory.curves() if self.directory.finished else self.sweep().result().methods
 
     def sweep(self) -> Sweep:
         """The sweep at its latest checkpoint (read only; loaded once)."""
