@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import re
 import sys
@@ -161,27 +162,29 @@ def trained(directory: str) -> list[dict]:
 
 
 def grid_text(configs: list[dict]) -> str:
-    """Per method, the values each grid key took over the pooled configs; a key that some of a method's
-    configs leave out stands at its default there (HParams' or Shape's)."""
+    """Per method, its configurations over the pooled configs and the values each grid key took; a key
+    that some of a method's configs leave out stands at its default there (HParams' or Shape's)."""
     grids: dict[str, list[dict]] = {}
     for config in configs:
         for method in config["methods"]:
             grids.setdefault(method, []).append(config.get("grid") or {})
-    by_method: dict[str, dict[str, set]] = {}
-    for method, method_grids in grids.items():
-        keys = {k for g in method_grids for k in g}
-        for key in keys:
-            values = by_method.setdefault(method, {}).setdefault(key, set())
-            for g in method_grids:
-                values.update(g[key] if key in g else [DEFAULTS[key]])
     groups: dict[str, list[str]] = {}
-    for method, grid in by_method.items():
+    for method, method_grids in grids.items():
         if method in ("ucb", "sw-ucb"):
             continue
+        keys = sorted({k for g in method_grids for k in g})
+        points = {
+            point
+            for g in method_grids
+            for point in itertools.product(*(g[k] if k in g else [DEFAULTS[k]] for k in keys))
+        }
+        values = [sorted({point[i] for point in points}) for i in range(len(keys))]
         text = ", ".join(
-            f"{KEYS.get(k, k)} ∈ {{{', '.join(f'{v:g}' for v in sorted(grid[k]))}}}" for k in sorted(grid)
+            f"{KEYS.get(k, k)} ∈ {{{', '.join(f'{v:g}' for v in vs)}}}"
+            for k, vs in zip(keys, values, strict=True)
         )
-        groups.setdefault(text, []).append(LABELS[method])
+        count = f"{len(points)} configuration{'s' if len(points) > 1 else ''}"
+        groups.setdefault(f"{count}, {text}", []).append(LABELS[method])
     return "; ".join(f"{', '.join(ms)}: {g}" for g, ms in groups.items())
 
 
