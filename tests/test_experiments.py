@@ -8,12 +8,15 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from importjax.cli.main import main
+from importjax.io.curves import write_curves
 from importjax.io.directory import RunDirectory
 from importjax.io.report import results_title, table_markdown
 from importjax.paper.reproduction import reproduction_table
+from importjax.sweeps.results import MethodResult
 from importjax.systems.config import HParams, Shape
 from importjax.systems.methods import METHODS
 from importjax.systems.problems import make_problem
@@ -101,6 +104,26 @@ def test_per_seed_tables_are_what_their_script_writes(tmp_path, monkeypatch, cap
         monkeypatch.setattr(sys, "argv", ["per_seed.py", str(out), "--method", method, "--at", *budgets])
         runpy.run_path("experiments/per_seed.py", run_name="__main__")
         assert (out / table.name).read_text() == table.read_text() == capsys.readouterr().out
+
+
+def test_plateau_finds_where_a_curve_stops_rising(tmp_path, monkeypatch, capsys):
+    steps = np.arange(1, 101) * 10_000.0  # a rise from -300 to -100 by 400,000 steps, then flat
+    rising = np.minimum(-300 + steps / 2_000, -100.0)
+    curves = np.stack([rising, np.full_like(rising, -250.0)])[:, None, :]  # (C=2, S=1, E=100)
+    configs = [{"lr": 1e-3, "gamma": 0.95}, {"lr": 3e-3, "gamma": 0.95}]
+    result = MethodResult(
+        "informed", configs, np.broadcast_to(steps, curves.shape), curves, curves,
+        np.ones(curves.shape, bool), np.zeros((2, 1), bool),
+    )  # fmt: skip
+    write_curves(tmp_path / "curves.npz", {"informed": result})
+    monkeypatch.setattr(sys, "argv", ["plateau.py", str(tmp_path), "--at", "200000", "1000000"])
+    runpy.run_path("experiments/plateau.py", run_name="__main__")
+    rows = [line.split(" | ") for line in capsys.readouterr().out.splitlines()[4:]]
+    assert rows[0][0] == "| lr=0.001" and rows[1][0] == "| lr=0.003"  # only the key that differs
+    assert [float(c) for c in rows[0][1:3]] == pytest.approx([-201.0, -100.0], abs=1.5)  # smoothed
+    at_80, at_95 = (float(c.replace(",", "")) for c in rows[0][3:5])
+    assert 300_000 < at_80 < at_95 < 420_000 and rows[0][5] == "+0.0 |"
+    assert rows[1][5] == "+0.0 |"
 
 
 def test_merge_runs_puts_each_method_of_separate_runs_in_one_table(tmp_path, monkeypatch, capsys):
