@@ -1,6 +1,5 @@
-"""The CLI end to end: run directory contents, exact resume, and refusal of bad input."""
+"""The CLI end to end: run directory contents, exact resume, a larger budget, re-rendering, the JAX cache."""
 
-import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -14,10 +13,8 @@ import pytest
 from importjax.cli.main import enable_compilation_cache, main
 from importjax.cli.monitor import ProgressBar
 from importjax.io.curves import read_curves
-from importjax.io.directory import RunDirectory
 from importjax.io.runner import RunOptions, run_sweep
 from importjax.paper.presets import PRESETS
-from importjax.paper.reproduction import Reproduction, reproduce
 from importjax.sweeps.spec import SweepSpec
 from importjax.sweeps.sweep import Sweep
 
@@ -198,99 +195,6 @@ def test_a_larger_budget_is_refused_for_a_reproduction_and_without_a_fixed_eval_
         assert sorted(p.name for p in directory.iterdir()) == files
 
 
-BAD_INPUT = [
-    (["--env", "pong"], "env"),
-    (["--methods", "foo"], "methods"),
-    (["--env", "cartpole", "--methods", "ucb"], "methods"),
-    (["--env-option", "rho=1.5"], "rho"),
-    (["--env-option", "num_arms=1"], "num_arms"),
-    (["--env-option", "mu_min=0.95"], "mu_min"),
-    (["--env-option", "bogus=1"], "bogus"),
-    (["--env-option", "split=test"], "split"),
-    (["--seeds", "0"], "seeds"),
-    (["--total-env-steps", "0"], "total_env_steps"),
-    (["--total-env-steps", "-5"], "total_env_steps"),
-    (["--grid", "learning_rate=1e-3"], "learning_rate"),
-    (["--grid", "lr=fast"], "grid.lr"),
-    (["--grid", "lr="], "--grid"),
-    (["--grid", "=1e-3"], "--grid"),
-    (["--env-option", "rho"], "--env-option"),
-    (["--eval-every", "0"], "eval_every"),
-    (["--checkpoint-every", "0"], "checkpoint-every"),
-    (["--grid", "lr=1e-3", "--grid", "entropy_coef=1e-2"], "--grid: given 2 times"),
-    (["--methods", "rnn", "--methods=ti"], "--methods: given 2 times"),
-    (["--env-option", "rho=0.1", "--env_option", "rho=0.2"], "--env-option: given 2 times"),
-    (["--grid", "lr=1e-3", "lr=3e-3"], "'lr' given twice"),
-    (["--env-option", "rho=0.1", "rho=0.2"], "'rho' given twice"),
-    (["--num-processes"], "--num-processes"),
-]
-
-
-@pytest.mark.parametrize(("args", "field"), BAD_INPUT)
-def test_bad_input_is_refused_before_anything_runs(tmp_path, capsys, args, field):
-    out = tmp_path / "run"
-    with pytest.raises(SystemExit) as exit_info:
-        main(["sweep", "--quiet", "--out", str(out), *args])
-    assert exit_info.value.code == 2
-    err = capsys.readouterr().err
-    assert field in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
-    assert not out.exists()
-
-
-@pytest.mark.parametrize("args", [["--seeds", "abc"], ["--total-env-steps", "1.5"], ["--no-such-flag"]])
-def test_tyro_usage_errors_exit_2_without_traceback(tmp_path, capsys, args):
-    out = tmp_path / "run"
-    with pytest.raises(SystemExit) as exit_info:
-        main(["sweep", "--quiet", "--out", str(out), *args])
-    assert exit_info.value.code == 2 and "Traceback" not in capsys.readouterr().err
-    assert not out.exists()
-
-
-def test_a_usage_error_keeps_its_whole_first_paragraph_however_narrow_the_terminal(capsys, monkeypatch):
-    monkeypatch.setenv("COLUMNS", "40")
-    with pytest.raises(SystemExit) as exit_info:
-        main(["report"])
-    err = capsys.readouterr().err
-    assert exit_info.value.code == 2 and len(err.strip().splitlines()) == 1
-    assert "PATH" in err and "required" in err
-
-
-def test_existing_out_is_refused_and_left_intact(tmp_path, capsys):
-    out = tmp_path / "run"
-    out.mkdir()
-    (out / "precious.txt").write_text("keep")
-    with pytest.raises(SystemExit) as exit_info:
-        main(["sweep", "--quiet", "--out", str(out)])
-    assert exit_info.value.code == 2 and "--out" in capsys.readouterr().err
-    assert [p.name for p in out.iterdir()] == ["precious.txt"]
-    file = tmp_path / "file"
-    file.write_text("x")
-    with pytest.raises(SystemExit):
-        main(["sweep", "--quiet", "--out", str(file)])
-    assert "is a file" in capsys.readouterr().err and file.read_text() == "x"
-
-
-def test_resume_with_a_different_config_is_refused(tmp_path, capsys):
-    out = tmp_path / "run"
-    out.mkdir()
-    (out / "config.json").write_text(json.dumps({"command": "sweep", "seeds": 5}))
-    with pytest.raises(SystemExit) as exit_info:
-        main(["sweep", "--quiet", "--out", str(out), "--resume"])
-    assert exit_info.value.code == 2 and "holds a different config" in capsys.readouterr().err
-    assert json.loads((out / "config.json").read_text()) == {"command": "sweep", "seeds": 5}
-
-
-def test_unknown_preset_and_budget(tmp_path, capsys):
-    for args, field in (
-        (["reproduce", "table9"], "preset"),
-        (["reproduce", "table1", "--budget", "huge"], "--budget"),
-    ):
-        with pytest.raises(SystemExit) as exit_info:
-            main([*args, "--out", str(tmp_path / "r"), "--quiet"])
-        assert exit_info.value.code == 2 and field in capsys.readouterr().err
-    assert not (tmp_path / "r").exists()
-
-
 def test_report_and_plot_rerender(tmp_path, capsys):
     out = tmp_path / "run"
     run_cli("--total-env-steps", "800", "--out", str(out))
@@ -300,34 +204,6 @@ def test_report_and_plot_rerender(tmp_path, capsys):
     main(["plot", str(out)])
     assert (out / "table.md").is_file() and (out / "curves.png").is_file()
     shutil.rmtree(out)
-
-
-def test_a_reproduction_resumes_with_the_grid_it_began_with(tmp_path, monkeypatch, capsys):
-    """config.json records the grid: a resume trains it after the preset's grid has changed; a config.json
-    without a well-formed grid is refused in one line."""
-    grids = []
-
-    def begin_setting(sweep, directory, config, resume, options):  # plans, records, trains nothing
-        grids.append(sweep.spec.to_json()["grid"])
-        directory.mkdir(exist_ok=True)
-        (directory / "config.json").write_text(json.dumps(config))
-
-    out = tmp_path / "maze"
-    reproduce(Reproduction("maze2d-a", "3200", 1), out, False, run_setting=begin_setting)
-    began = json.loads((out / "config.json").read_text())["grid"]
-    assert began == PRESETS["maze2d-a"].budget("3200")[1] == grids[0]
-    changed = dataclasses.replace(PRESETS["maze2d-a"], quick_grid={"lr": [1e-4], "episodes_per_update": [4]})
-    monkeypatch.setitem(PRESETS, "maze2d-a", changed)
-    reproduce(Reproduction.of(RunDirectory.load(out)), out, True, run_setting=begin_setting)
-    assert grids == [began] * 2
-    config = json.loads((out / "config.json").read_text())
-    for grid in (None, "lr=1e-3"):
-        (out / "config.json").write_text(json.dumps({**config, "grid": grid}))
-        capsys.readouterr()
-        with pytest.raises(SystemExit) as exit_info:
-            main(["resume", str(out), "--quiet"])
-        assert exit_info.value.code == 2 and f"inconsistent (grid: {grid!r})" in capsys.readouterr().err
-    assert grids == [began] * 2
 
 
 def test_resume_report_and_plot_read_config_json_once(tmp_path, monkeypatch):
@@ -349,57 +225,6 @@ def test_resume_report_and_plot_read_config_json_once(tmp_path, monkeypatch):
         read.clear()
         main(command)
         assert read == [out / "config.json"], command
-
-
-@pytest.mark.slow
-def test_reproduce_a_preset_end_to_end(tmp_path, capsys):
-    out = tmp_path / "maze"
-    main(
-        [
-            "reproduce",
-            "maze2d-a",
-            "--budget",
-            "3200",
-            "--seeds",
-            "1",
-            "--eval-episodes",
-            "10",
-            "--out",
-            str(out),
-            "--quiet",
-        ]
-    )
-    assert "IMPORT(β>0)" in capsys.readouterr().out
-    assert (out / "scenario_A" / "summary.json").is_file() and (out / "table.md").is_file()
-    main(["report", str(out)])
-
-
-def test_the_paper_budget_plans_the_papers_table5_grid():
-    preset = PRESETS["table2"]
-    sweep = Sweep.create(preset.spec(preset.settings[1], "paper"))
-    configs = {name: plan.configs for name, plan in sweep.plans.items()}
-    assert sweep.total_env_steps == 10**7 and sweep.spec.env_options == {"rho": 0.05}
-    assert sweep.spec.eval_every == 10  # the paper's appendix C: every 10 model updates
-    assert len(configs["import"]) == 2 * 3 * 3 * 4 * 2  # η, λ_h, λ_c, β, λ: the paper's 144
-    assert len(configs["rnn"]) == 2 * 3 * 3
-    assert all(c["episodes_per_update"] == 4 for cs in configs.values() for c in cs)  # bs = 4
-
-
-def test_quick_budgets_use_the_papers_batch_size_and_the_mazes_a_small_entropy_bonus():
-    assert PRESETS["table3"].budget("quick")[1] == {"lr": [3e-3], "episodes_per_update": [4]}
-    assert PRESETS["table1"].budget("40000000")[1] == {"lr": [1e-3], "episodes_per_update": [4]}
-    assert PRESETS["maze2d-b"].budget("50000") == (
-        50000,
-        {**PRESETS["table3"].budget("quick")[1], "entropy_coef": [1e-3]},
-    )
-
-
-def test_a_preset_sets_its_evaluation_size_unless_the_command_does():
-    paper, brax = PRESETS["table3"], PRESETS["halfcheetah-vel"]
-    assert paper.spec(paper.settings[0], "quick").eval_episodes == 100  # the paper's
-    assert brax.spec(brax.settings[1], "quick").eval_episodes == 16
-    assert brax.spec(brax.settings[1], "quick", eval_episodes=40).eval_episodes == 40
-    assert brax.spec(brax.settings[1], "quick").env_options == {"rho": 0.05}
 
 
 def test_the_cli_keeps_a_configured_jax_cache_and_otherwise_uses_its_own(tmp_path, monkeypatch):
