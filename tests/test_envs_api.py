@@ -9,10 +9,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from families import FAMILIES, FAMILIES_BRAX_SLOW, batched, random_actions
 
 import envs_jax
 from envs_jax import core
+
+from families import FAMILIES, FAMILIES_BRAX_SLOW, batched, random_actions
 
 GYMNAX_IDS = {
     "bandit": "Bandit-importjax",

@@ -10,10 +10,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from families import FAMILIES_BRAX_SLOW, batched, random_actions
 
 import envs_jax
 from envs_jax import core
+
+from families import FAMILIES_BRAX_SLOW, batched, random_actions
 
 SPLITS = ("train", "val", "test")
 
