@@ -112,6 +112,9 @@ def test_a_run_still_training_loads_with_its_records_so_far(run_dir, tmp_path):
     np.testing.assert_array_equal(so_far.val_return, finished.val_return[..., :evals])
     assert run.summary()["methods"].keys() == {"import", "rnn", "ucb"}
     assert run.policy("import").method == "import"
+    main(["report", str(out)])  # writes out/partial: the same results, not a run directory of its own
+    with pytest.raises(importjax.SweepError, match=r"holds the results so far of .*; allowed: that run"):
+        importjax.load(out / "partial")
 
 
 def test_the_loader_refuses_what_the_run_does_not_hold_in_one_line(run_dir):

@@ -72,6 +72,11 @@ class RunDirectory:
         path = Path(path)
         file = path / CONFIG_FILE
         if not file.is_file():
+            if path.name == PARTIAL and (path.parent / CONFIG_FILE).is_file():
+                raise SweepError(
+                    f"directory: {str(path)!r} holds the results so far of {str(path.parent)!r}; allowed: "
+                    "that run directory (it reads an unfinished run's results itself)"
+                )
             raise SweepError(f"directory: {str(path)!r} holds no {CONFIG_FILE}; allowed: a run directory")
         config = read_json(file)
         if config.get("command") == "reproduce" and "setting" not in config:
