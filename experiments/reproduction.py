@@ -38,6 +38,7 @@ from reproduction_dirs import readme, table  # noqa: E402
 from importjax.paper.presets import PRESETS  # noqa: E402
 from importjax.systems.config import HParams, Shape  # noqa: E402
 
+SHARED = {"episodes_per_update": [4]}  # every paper-table run's: named once, in the column's header
 DEFAULTS = {
     f.name: f.default
     for cls in (HParams, Shape)
@@ -112,14 +113,10 @@ def compare(a_dir: str, a_method: str, ref, sign: int) -> str:
     """`sign` +1: the claim says a ≥ b; 0: the claim says not separated."""
     a = cell(a_dir, a_method)
     name, b = side(ref, a_dir, a_method)
-    if not separated(a, b):
-        verdict = "not separated"
-    elif sign == 0:
-        verdict = "separated, above: against the claim" if a[0] > b[0] else "separated, below"
-    else:
-        verdict = "separated" if (a[0] - b[0]) * sign > 0 else "separated, reversed"
+    relation = "≈" if not separated(a, b) else (">" if a[0] > b[0] else "<")
+    against = relation == ">" if sign == 0 else relation != "≈" and (a[0] - b[0]) * sign < 0
     other = f"{name} {b[0]:.2f}" if name else f"{b[0]:g}"
-    return f"{LABELS[a_method]} {a[0]:.2f} vs {other}: {verdict}"
+    return f"{LABELS[a_method]} {a[0]:.2f} {relation} {other}" + (", against the claim" if against else "")
 
 
 def claims_section() -> list[str]:
@@ -172,7 +169,7 @@ def grid_text(configs: list[dict]) -> str:
     for method, method_grids in grids.items():
         if method in ("ucb", "sw-ucb"):
             continue
-        keys = sorted({k for g in method_grids for k in g})
+        keys = sorted({k for g in method_grids for k in g if g[k] != SHARED.get(k)})
         points = {
             point
             for g in method_grids
@@ -192,24 +189,23 @@ def budgets_section() -> list[str]:
     rows = []
     for name, directories in PAPER_TABLES:
         preset = PRESETS[name]
-        for setting, directory in zip(preset.settings, directories, strict=True):
+        for _, directory in zip(preset.settings, directories, strict=True):
             configs = trained(directory)
-            every = {c.get("eval_every") for c in configs}
-            rows.append(
-                [
-                    name,
-                    setting.name,
-                    f"`{directory}`",
-                    steps(directory),
-                    f"{preset.paper_env_steps:,}",
-                    ", ".join(str(e) for e in sorted(every, key=str)),
-                    grid_text(configs),
-                ]
-            )
-    out = table(["table", "setting", "results", "env steps", "paper's", "eval every", "grid trained"], rows)
+            ours = steps(directory)
+            paper = "" if ours == f"{preset.paper_env_steps:,}" else f" (paper: {preset.paper_env_steps:,})"
+            every = ", ".join(str(e) for e in sorted({c.get("eval_every") for c in configs}, key=str))
+            rows.append([f"`{directory}`", ours + paper, every, grid_text(configs)])
+    header = ["results", "env steps", "eval every", "grid trained (M = 4 episodes per update)"]
+    intervals = {row[2] for row in rows}
+    if len(intervals) == 1:  # one interval for every run: said once, below the table
+        header, rows = [h for i, h in enumerate(header) if i != 2], [[*r[:2], r[3]] for r in rows]
+    once = (
+        f" Each of these runs evaluates every {next(iter(intervals))} updates." if len(intervals) == 1 else ""
+    )
+    out = table(header, rows)
     out += [
-        "UCB and SW-UCB select their constants on validation. Other keys take the quick grid's values; "
-        "each summary.json's `best_config` is the configuration selected.",
+        f"Env steps are the paper's unless stated.{once} UCB and SW-UCB select their constants on "
+        "validation; other keys take the quick grid's values.",
         "",
     ]
     budget = [
@@ -265,12 +261,12 @@ def reproduction() -> str:
     out += [
         "## The paper's claims",
         "",
-        "Each comparison applies the rule to the cells of the results named; "
-        '"best other" is the best mean of the other methods there, the oracle left out.',
+        "Each comparison applies the rule to the cells of the results named: > or < when they are separated, "
+        '≈ when not; "best other" is the best other method there, the oracle aside.',
         "",
     ]
     out += claims_section() + [TEXT["mazes"], ""]
-    out += ["## Beyond the paper", "", "Each row against its reference cell, by the same rule.", ""]
+    out += ["## Beyond the paper", "", "Each row against its reference, by the same rule.", ""]
     out += beyond_section()
     out += ["## Budgets and grids run", ""] + budgets_section()
     return "\n".join(out).rstrip() + "\n"

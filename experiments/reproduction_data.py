@@ -147,15 +147,12 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
             [(label, d, m, ref) for label, d in pendulum for m, ref in _against(d)],
         ),
         (
-            (
-                "HalfCheetahVel, target velocity as μ (brax), made at 1d66b60: μ only in the reward, "
-                "r_{t−1} not observed, so no history identifies μ; halfcheetah-vel observes r_{t−1}"
-            ),
+            "HalfCheetahVel at 1d66b60: μ only in the reward, r_{t−1} not observed, no history identifies μ",
             "IMPORT(β>0)",
             [(label, d, m, ref) for label, d in cheetah for m, ref in _against(d)],
         ),
         (
-            "Acrobot ρ = 0.01, IMPORT(β>0), one value of the preset's configuration changed (3 seeds, 6·10⁶)",
+            "Acrobot ρ = 0.01, IMPORT(β>0), one preset value changed (3 seeds, 6·10⁶)",
             "the preset's configuration",
             [("the preset's, at c3237c0", T3[0.01], "import", (acrobot, "import"))]
             + [
