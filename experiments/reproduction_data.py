@@ -126,10 +126,10 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
     m32 = [f"table2-1e6/rho_{r}" for r in (0.0, 0.05, 0.1)] + [f"table3-1e6/rho_{r}" for r in (0.01, 0.05)]
     m32 += [f"table4-1e6/R_{r}__rho_{rho}" for r in (10, 100) for rho in (0.0, 0.1)]
     sanity = (
-        "acrobot-oracle-default-physics",
-        "cartpole-oracle-default-physics",
-        "pendulum-oracle-default-physics",
-        "halfcheetah-vel-oracle-fixed-target",
+        "sanity/acrobot-oracle-default-physics",
+        "sanity/cartpole-oracle-default-physics",
+        "sanity/pendulum-oracle-default-physics",
+        "halfcheetah-vel-oracle-fixed-3e6",
     )
     acrobot = "acrobot-import-rho0.01-6e6"
     changed = (
@@ -139,17 +139,11 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
         ("L = 20", "l20"),
     )
     pendulum = [(f"ρ={r}", f"pendulum-1e7/rho_{r}") for r in (0.0, 0.05)]
-    cheetah = [(f"ρ={r}", f"halfcheetah-vel-1e6/rho_{r}") for r in (0.0, 0.05)]
     return [
         (
             "Pendulum, physics as μ (Gaussian actions, T = 200)",
             "IMPORT(β>0)",
             [(label, d, m, ref) for label, d in pendulum for m, ref in _against(d)],
-        ),
-        (
-            "HalfCheetahVel at 1d66b60: μ only in the reward, r_{t−1} not observed, no history identifies μ",
-            "IMPORT(β>0)",
-            [(label, d, m, ref) for label, d in cheetah for m, ref in _against(d)],
         ),
         (
             "Acrobot ρ = 0.01, IMPORT(β>0), one preset value changed (3 seeds, 6·10⁶)",
@@ -187,6 +181,6 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
         (
             "Learner sanity: the oracle on each family's reference physics (ρ = 0)",
             "",
-            [(d.split("-")[0], f"sanity/{d}", "informed", None) for d in sanity],
+            [(d.split("/")[-1].split("-")[0], d, "informed", None) for d in sanity],
         ),
     ]

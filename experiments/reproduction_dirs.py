@@ -7,6 +7,8 @@ import json
 
 from reproduction_data import FACTS, RESULTS
 
+from importjax.sweeps.spec import SPEC_DEFAULTS
+
 
 def table(header: list[str], rows: list[list[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -34,6 +36,8 @@ def command(directory: str, config: dict | None) -> str:
         ]
     parts += ["--total-env-steps", str(config["total_env_steps"])]
     parts += [f"--eval-every {config['eval_every']}"] if config.get("eval_every") else []
+    episodes = config.get("eval_episodes", SPEC_DEFAULTS["eval_episodes"])
+    parts += [f"--eval-episodes {episodes}"] if episodes != SPEC_DEFAULTS["eval_episodes"] else []
     parts += [f"--algorithm {config['algorithm']}"] if config.get("algorithm") not in (None, "a2c") else []
     return "`" + " ".join(parts) + "`"
 
