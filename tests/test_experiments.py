@@ -90,19 +90,25 @@ def test_reproduction_md_is_what_its_script_writes():
     assert done.returncode == 0, done.stdout + done.stderr
 
 
-def test_per_seed_tables_are_what_their_script_writes(tmp_path, monkeypatch, capsys):
-    committed = sorted(Path("experiments/results").rglob("per-seed-*.md"))
+SCRIPT_TABLES = [("per-seed", "per_seed.py", slice(2, None)), ("plateau", "plateau.py", slice(1, -3))]
+
+
+@pytest.mark.parametrize(("prefix", "script", "budgets_at"), SCRIPT_TABLES)
+def test_committed_tables_of_the_scripts_are_what_they_write(
+    prefix, script, budgets_at, tmp_path, monkeypatch, capsys
+):
+    committed = sorted(Path("experiments/results").rglob(f"{prefix}-*.md"))
     assert committed
-    for table in committed:
-        out = tmp_path / table.parent.name
+    for i, table in enumerate(committed):
+        out = tmp_path / str(i)
         out.mkdir()
         for name in ("summary.json", "curves.npz"):
             (out / name).write_bytes((table.parent / name).read_bytes())
-        method = table.stem.removeprefix("per-seed-")
-        budgets = [cell.replace(",", "") for cell in table.read_text().splitlines()[2].split(" | ")[2:]]
-        budgets[-1] = budgets[-1].rstrip(" |")
-        monkeypatch.setattr(sys, "argv", ["per_seed.py", str(out), "--method", method, "--at", *budgets])
-        runpy.run_path("experiments/per_seed.py", run_name="__main__")
+        method = table.stem.removeprefix(f"{prefix}-")
+        header = table.read_text().splitlines()[2].strip("| ").split(" | ")
+        budgets = [cell.replace(",", "") for cell in header[budgets_at]]
+        monkeypatch.setattr(sys, "argv", [script, str(out), "--method", method, "--at", *budgets])
+        runpy.run_path(f"experiments/{script}", run_name="__main__")
         assert (out / table.name).read_text() == table.read_text() == capsys.readouterr().out
 
 
