@@ -5,8 +5,8 @@ has stopped improving).
 
     python experiments/plateau.py RUN_DIR [--method informed] [--at 1000000 3000000 10000000]
 
-RUN_DIR is a run directory with summary.json and curves.npz (a finished run's, or the partial/ that
-`importjax report` writes for one still training). Only the keys that differ between configurations
+RUN_DIR holds a curves.npz (a finished run's directory, or the partial/ that `importjax report` writes
+for one still training). Only the keys that differ between configurations
 are shown. Prints a Markdown table and writes it to RUN_DIR/plateau-METHOD.md.
 """
 
