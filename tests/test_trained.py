@@ -101,7 +101,7 @@ def test_the_selected_policy_acts_in_a_plain_gymnax_loop_and_under_vmap(run_dir)
     )
 
 
-def test_a_run_still_training_loads_with_its_records_so_far(run_dir, tmp_path):
+def test_a_run_still_training_loads_with_its_records_so_far(run_dir, tmp_path, caplog):
     out = tmp_path / "run"
     assert importjax.sweep(**SPEC, out=out, options=RunOptions(stop_after=1)) is None
     run = importjax.load(out)
@@ -112,6 +112,7 @@ def test_a_run_still_training_loads_with_its_records_so_far(run_dir, tmp_path):
     np.testing.assert_array_equal(so_far.val_return, finished.val_return[..., :evals])
     assert run.summary()["methods"].keys() == {"import", "rnn", "ucb"}
     assert run.policy("import").method == "import"
+    assert "read only" not in caplog.text  # Orbax's note on a read-only manager is left out
     main(["report", str(out)])  # writes out/partial: the same results, not a run directory of its own
     with pytest.raises(importjax.SweepError, match=r"holds the results so far of .*; allowed: that run"):
         importjax.load(out / "partial")

@@ -26,6 +26,7 @@ WRITE_SIGNS = ("no space left", "resource_exhausted", "os_error_code", "read-onl
 def checkpoint_manager(out: Path, max_to_keep: int = 2, read_only: bool = False) -> ocp.CheckpointManager:
     """The run's checkpoints; `read_only` for looking at a run that may still be going."""
     if read_only:  # Orbax's read-only mode keeps no count and makes no directory
+        logging.getLogger("absl").addFilter(READ_ONLY_NOTE)
         options = ocp.CheckpointManagerOptions(read_only=True, create=False, save_interval_steps=0)
     else:  # a save that failed (a full disk) left its temporary directory: removed when the run goes on
         quiet_saves()
@@ -97,7 +98,14 @@ class _OrbaxErrors(logging.Filter):
         return not (record.levelno >= logging.ERROR and "orbax" in record.pathname)
 
 
-ORBAX_ERRORS = _OrbaxErrors()
+class _ReadOnlyNote(logging.Filter):
+    """Orbax's warning that a read-only manager's directory is read only: what was asked for."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Given directory is read only")
+
+
+ORBAX_ERRORS, READ_ONLY_NOTE = _OrbaxErrors(), _ReadOnlyNote()
 
 
 def quiet_saves() -> None:
