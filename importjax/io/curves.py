@@ -6,7 +6,11 @@ labels (`config_label`, once each); `M.env_steps` (int32), `M.val_return` and `M
 is not valid; `M.diagnostics.NAME` (float32, C × S × E) for each training diagnostic of the records
 (`train.EvalRecord.diagnostics`: the loss terms, `loss`, `grad_norm`, `entropy`, `critic_loss`,
 `train_return`, `informed_train_return`, `informed_val_return`, as the method has them; NaN where a
-run made no update); and `M.diverged` (C, S). A zip of deflated .npy files (numpy's npz), read by `np.load`.
+run made no update); and `M.diverged` (C, S). Where E is over `DIAGNOSTIC_EVALUATIONS`, the diagnostics
+keep every k-th evaluation, counted back from the last, and `M.diagnostics_at` (int32) lists which: a
+plot needs no 10⁴ points a run, and at every evaluation a 4·10⁷-step Table 1 run's diagnostics are
+3.4 MB of its 4.1 (1.1 MB in all, thinned). A zip of deflated .npy files (numpy's npz), read by
+`np.load`.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from importjax.sweeps.results import MethodResult, config_label, parse_config_la
 
 FILE = "curves.npz"
 RECORDS = {"env_steps": np.int32, "val_return": np.float32, "test_return": np.float32, "valid": bool}
+DIAGNOSTIC_EVALUATIONS = 1000  # the most evaluations a run's diagnostics keep; returns keep all
 
 
 def packed(result: MethodResult) -> dict[str, np.ndarray]:
@@ -36,9 +41,22 @@ def packed(result: MethodResult) -> dict[str, np.ndarray]:
         return np.where(kept, np.take_along_axis(np.asarray(array), order, -1)[..., :width], empty)
 
     arrays = {field: front(getattr(result, field), 0).astype(dtype) for field, dtype in RECORDS.items()}
+    every = max(1, -(-width // DIAGNOSTIC_EVALUATIONS))  # k, the smallest that keeps at most the cap
+    kept_at = np.arange(width - 1, -1, -every, dtype=np.int32)[::-1]  # counted back from the last
+    if result.diagnostics and every > 1:
+        arrays["diagnostics_at"] = kept_at
     for name, values in result.diagnostics.items():
-        arrays[f"diagnostics.{name}"] = front(values, np.nan).astype(np.float32)
+        arrays[f"diagnostics.{name}"] = front(values, np.nan).astype(np.float32)[..., kept_at]
     return arrays
+
+
+def unthinned(values: np.ndarray, at: np.ndarray | None, width: int) -> np.ndarray:
+    """A diagnostic's (C, S, E) values from the evaluations `at` that the file kept; NaN elsewhere."""
+    if at is None:
+        return values
+    full = np.full((*values.shape[:-1], width), np.nan, values.dtype)
+    full[..., at] = values
+    return full
 
 
 def curves_bytes(methods: dict[str, MethodResult]) -> bytes:
@@ -76,8 +94,13 @@ def read_curves(path: Path) -> dict[str, MethodResult]:
                     f: data[f"{name}.{f}"].astype(float) for f in ("env_steps", "val_return", "test_return")
                 }
                 records["valid"] = data[f"{name}.valid"].astype(bool)
-                prefix = f"{name}.diagnostics."
-                diagnostics = {key[len(prefix) :]: data[key] for key in data.files if key.startswith(prefix)}
+                prefix, width = f"{name}.diagnostics.", records["valid"].shape[-1]
+                at = data[f"{name}.diagnostics_at"] if f"{name}.diagnostics_at" in data.files else None
+                diagnostics = {
+                    key[len(prefix) :]: unthinned(data[key], at, width)
+                    for key in data.files
+                    if key.startswith(prefix)
+                }
                 diverged = data[f"{name}.diverged"].astype(bool)
                 methods[name] = MethodResult(
                     name, configs, diverged=diverged, diagnostics=diagnostics, **records
