@@ -129,7 +129,7 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
         "sanity/acrobot-oracle-default-physics",
         "sanity/cartpole-oracle-default-physics",
         "sanity/pendulum-oracle-default-physics",
-        "halfcheetah-vel-oracle-fixed-3e6",
+        "halfcheetah-vel-oracle-fixed-1e7",
     )
     acrobot = "acrobot-import-rho0.01-6e6"
     changed = (
