@@ -163,8 +163,9 @@ def reproduce(
 
     Args:
         preset: the table or figure.
-        budget: quick (one configuration; minutes to an hour on 2 cores, halfcheetah-vel about 1.5 h),
-            paper (the paper's budget and grid), or a number of env steps (with the quick grid).
+        budget: quick (one configuration; minutes to an hour on 2 cores), paper (the paper's budget and
+            grid; for the halfcheetah families, the comparison's), or a number of env steps (with the
+            quick grid).
         seeds: seeds per configuration (the paper used 3).
         eval_episodes: validation and test episodes per evaluation (default: the preset's, the paper's
             100 for its tables).

@@ -69,7 +69,7 @@ class Preset:
         grid: dict[str, list[float]] | None = None,
     ) -> SweepSpec:
         """The sweep of one setting at `budget`, evaluated every `eval_every` updates (the paper's 10;
-        None: about 40 evaluations per run, as before this default) on `eval_episodes` validation and
+        None: about 40 evaluations per run) on `eval_episodes` validation and
         test episodes (None: the preset's), over `grid` (None: the budget's)."""
         total_env_steps, budget_grid = self.budget(budget)
         grid = budget_grid if grid is None else grid
@@ -98,10 +98,10 @@ def _halfcheetah(family: str, what: str) -> Preset:
         f"Beyond the paper: {what} (brax, Gaussian actions, T = 200)",
         tuple(Setting(f"rho={rho}", family, {"rho": rho}) for rho in (0.0, 0.05)),
         ("ts", "rnn", "ti", "import-b0", "import", "informed"),
-        paper_env_steps=10_000_000,
-        quick_env_steps=1_000_000,
+        paper_env_steps=2_000_000,  # the comparison's budget (HALFCHEETAH_GRID)
+        quick_env_steps=500_000,
         grid=HALFCHEETAH_GRID,
-        quick_grid=HALFCHEETAH_QUICK_GRID,
+        quick_grid=HALFCHEETAH_GRID,
         eval_episodes=16,
         eval_every=40,
     )
@@ -163,12 +163,13 @@ PENDULUM_GRID = {
     "beta": [1e-1, 1e-2],
 }
 
-# Beyond the paper: brax's HalfCheetah with a target velocity as μ. Pendulum's settings with M = 4 and
-# η = 1e-3: the informed oracle at a fixed target of 1.5 m/s (ρ = 0, 1e6 steps, 2 seeds) reaches −218
-# from −340 (η = 3e-3: −228; M = 16, η = 3e-3, 3 seeds: −247). 16 evaluation episodes every 40 updates
-# (a fifth of the training steps), as brax's physics makes an episode about 1000× dearer.
-HALFCHEETAH_QUICK_GRID = {**PENDULUM_QUICK_GRID, "lr": [1e-3], "episodes_per_update": [4]}
-HALFCHEETAH_GRID = {**PENDULUM_GRID, "episodes_per_update": [4]}
+# Beyond the paper: brax's HalfCheetah families, one configuration for every method, chosen on the
+# informed oracle at a fixed target of 1.5 m/s (experiments/results/halfcheetah-vel-oracle-fixed-1e7):
+# η = 1e-3 with initial log-std −1 reaches 80 % of its rise by 1.3e6 steps, and at 2e6 (−133.4) 92 % of
+# its rise from standing still (−300) to 1e7 (−118.4); log-std 0 gets there only after 4.8e6, and
+# η = 3e-3 is worse at every budget. 16 evaluation episodes every 40 updates, as brax's physics makes
+# an episode about 1000× dearer.
+HALFCHEETAH_GRID = {**PENDULUM_QUICK_GRID, "lr": [1e-3], "episodes_per_update": [4], "init_log_std": [-1.0]}
 
 PRESETS = {
     p.name: p
