@@ -1,6 +1,8 @@
 """Configuration labels (curves.npz, summary.json): distinct, and read back exactly; curves.npz's
 records read back as written."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -56,3 +58,14 @@ def test_runs_within_the_cap_keep_every_diagnostic(tmp_path):
     write_curves(tmp_path / "curves.npz", {"import": long_run(10)})
     entropy = read_curves(tmp_path / "curves.npz")["import"].diagnostics["entropy"]
     assert np.isfinite(entropy[0, 0]).all() and np.isfinite(entropy[0, 1, :5]).all()
+
+
+def test_env_steps_are_stored_once_where_every_run_shares_them(tmp_path):
+    stopped = long_run(10)  # its second seed stops early: the seed axis stays
+    same = dataclasses.replace(stopped, valid=np.ones_like(stopped.valid))
+    write_curves(tmp_path / "curves.npz", {"import": same, "ti": dataclasses.replace(stopped, method="ti")})
+    with np.load(tmp_path / "curves.npz") as data:
+        assert data["import.env_steps"].shape == (1, 1, 10) and data["ti.env_steps"].shape == (1, 2, 10)
+    back = read_curves(tmp_path / "curves.npz")
+    assert (back["import"].env_steps == same.env_steps).all()
+    assert (back["ti"].env_steps[0, 1, :5] == np.arange(1, 6)).all()

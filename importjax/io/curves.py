@@ -3,14 +3,15 @@
 The file holds, for each method M (in `methods`, the sweep's order): `M.configs`, the configuration
 labels (`config_label`, once each); `M.env_steps` (int32), `M.val_return` and `M.test_return`
 (float32) and `M.valid` (bool), each of shape (C, S, E), where an evaluation that a run did not make
-is not valid; `M.diagnostics.NAME` (float32, C × S × E) for each training diagnostic of the records
-(`train.EvalRecord.diagnostics`: the loss terms, `loss`, `grad_norm`, `entropy`, `critic_loss`,
-`train_return`, `informed_train_return`, `informed_val_return`, as the method has them; NaN where a
-run made no update); and `M.diverged` (C, S). Where E is over `DIAGNOSTIC_EVALUATIONS`, the diagnostics
-keep every k-th evaluation, counted back from the last, and `M.diagnostics_at` (int32) lists which: a
-plot needs no 10⁴ points a run, and at every evaluation a 4·10⁷-step Table 1 run's diagnostics are
-3.4 MB of its 4.1 (1.1 MB in all, thinned). A zip of deflated .npy files (numpy's npz), read by
-`np.load`.
+is not valid, except that `M.env_steps` has length 1 on the configuration or seed axis where every run
+along it evaluated at the same steps (it broadcasts to (C, S, E)); `M.diagnostics.NAME` (float32, C ×
+S × E) for each training diagnostic of the records (`train.EvalRecord.diagnostics`: the loss terms,
+`loss`, `grad_norm`, `entropy`, `critic_loss`, `train_return`, `informed_train_return`,
+`informed_val_return`, as the method has them; NaN where a run made no update); and `M.diverged` (C,
+S). Where E is over `DIAGNOSTIC_EVALUATIONS`, the diagnostics keep every k-th evaluation, counted back
+from the last, and `M.diagnostics_at` (int32) lists which: a plot needs no 10⁴ points a run. A
+4·10⁷-step Table 1 run of five methods is 4.1 MB with every diagnostic, 1.1 MB thinned and 0.81 MB
+with its steps stored once. A zip of deflated .npy files (numpy's npz), read by `np.load`.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ def packed(result: MethodResult) -> dict[str, np.ndarray]:
         return np.where(kept, np.take_along_axis(np.asarray(array), order, -1)[..., :width], empty)
 
     arrays = {field: front(getattr(result, field), 0).astype(dtype) for field, dtype in RECORDS.items()}
+    arrays["env_steps"] = shared(arrays["env_steps"])
     every = max(1, -(-width // DIAGNOSTIC_EVALUATIONS))  # k, the smallest that keeps at most the cap
     kept_at = np.arange(width - 1, -1, -every, dtype=np.int32)[::-1]  # counted back from the last
     if result.diagnostics and every > 1:
@@ -48,6 +50,14 @@ def packed(result: MethodResult) -> dict[str, np.ndarray]:
     for name, values in result.diagnostics.items():
         arrays[f"diagnostics.{name}"] = front(values, np.nan).astype(np.float32)[..., kept_at]
     return arrays
+
+
+def shared(steps: np.ndarray) -> np.ndarray:
+    """`steps` with the configuration and seed axes cut to length 1 where every entry along them agrees."""
+    for axis in (0, 1):
+        if steps.shape[axis] > 1 and (steps == steps.take([0], axis)).all():
+            steps = steps.take([0], axis)
+    return steps
 
 
 def unthinned(values: np.ndarray, at: np.ndarray | None, width: int) -> np.ndarray:
@@ -90,10 +100,10 @@ def read_curves(path: Path) -> dict[str, MethodResult]:
             methods = {}
             for name in data["methods"].tolist():
                 configs = [parse_config_label(label) for label in data[f"{name}.configs"].tolist()]
-                records = {
-                    f: data[f"{name}.{f}"].astype(float) for f in ("env_steps", "val_return", "test_return")
-                }
+                records = {f: data[f"{name}.{f}"].astype(float) for f in ("val_return", "test_return")}
                 records["valid"] = data[f"{name}.valid"].astype(bool)
+                steps = data[f"{name}.env_steps"].astype(float)
+                records["env_steps"] = np.broadcast_to(steps, records["valid"].shape).copy()
                 prefix, width = f"{name}.diagnostics.", records["valid"].shape[-1]
                 at = data[f"{name}.diagnostics_at"] if f"{name}.diagnostics_at" in data.files else None
                 diagnostics = {
