@@ -167,8 +167,8 @@ PENDULUM_GRID = {
 # informed oracle at a fixed target of 1.5 m/s (experiments/results/halfcheetah-vel-oracle-fixed-1e7):
 # η = 1e-3 with initial log-std −1 reaches 80 % of its rise by 1.3e6 steps, and at 2e6 (−133.4) 92 % of
 # its rise from standing still (−300) to 1e7 (−118.4); log-std 0 gets there only after 4.8e6, and
-# η = 3e-3 is worse at every budget. 16 evaluation episodes every 40 updates, as brax's physics makes
-# an episode about 1000× dearer.
+# η = 3e-3 ends lower (−161.1 and −265.3 at 1e7). 16 evaluation episodes every 40 updates, as brax's
+# physics makes an episode about 1000× dearer.
 HALFCHEETAH_GRID = {**PENDULUM_QUICK_GRID, "lr": [1e-3], "episodes_per_update": [4], "init_log_std": [-1.0]}
 
 PRESETS = {
