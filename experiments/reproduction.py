@@ -131,9 +131,24 @@ def claims_section() -> list[str]:
     return table(["claim of the paper", "ours, by the rule", "results (experiments/results/)"], rows)
 
 
+def standing(lines: list[list[str]]) -> list[str]:
+    """Per setting, where IMPORT(β>0) stands against each row's method, in words, from the verdicts."""
+    words = {"behind": "ahead of", "not separated": "level with", "ahead": "behind"}
+    out = []
+    for setting, group in itertools.groupby(lines, key=lambda line: line[0]):
+        rows = list(group)
+        parts = [
+            f"{w} {', '.join(ms)}" for v, w in words.items() if (ms := [r[1] for r in rows if r[4] == v])
+        ]
+        out.append(f"- {setting}: IMPORT(β>0) {'; '.join(parts)}.")
+    return out + [""]
+
+
 def beyond_section() -> list[str]:
     out = []
     for title, reference, rows in beyond():
+        if not rows:  # a comparison with no run in experiments/results
+            continue
         lines = []
         for label, directory, method, ref in rows:
             c, shown, verdict, where = cell(directory, method), "—", "—", f"`{directory}`"
@@ -144,9 +159,20 @@ def beyond_section() -> list[str]:
                 where += "" if ref[0] == directory else f" against `{ref[0]}`"
             lines.append([label, LABELS[method], fmt(c), shown, verdict, steps(directory), where])
         out += [f"### {title}", ""]
+        if all(ref == (directory, "import") for _, directory, _, ref in rows):
+            out += wide(lines, reference) + standing(lines)
+            continue
         header = ["setting", "method", "ours", reference or "—", "verdict", "env steps per run", "results"]
         out += table(header, lines)
     return out + [TEXT["beyond"], ""]
+
+
+def wide(lines: list[list[str]], reference: str) -> list[str]:
+    """One row per setting: the reference's cell, then every other method's, when all share a directory."""
+    groups = [list(g) for _, g in itertools.groupby(lines, key=lambda line: line[0])]
+    header = ["setting", reference, *(line[1] for line in groups[0]), "env steps per run", "results"]
+    rows = [[g[0][0], g[0][3], *(line[2] for line in g), g[0][5], g[0][6]] for g in groups]
+    return table(header, rows)
 
 
 def trained(directory: str) -> list[dict]:

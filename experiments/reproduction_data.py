@@ -139,11 +139,22 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
         ("L = 20", "l20"),
     )
     pendulum = [(f"ρ={r}", f"pendulum-1e7/rho_{r}") for r in (0.0, 0.05)]
+    cheetah = [
+        (f"{name} ρ={r}", f"{family}-1.3e6/rho_{r}")
+        for family, name in (("halfcheetah-dir", "direction"), ("halfcheetah-vel", "velocity"))
+        for r in (0.0, 0.05)
+        if (RESULTS / f"{family}-1.3e6/rho_{r}").is_dir()
+    ]
     return [
         (
             "Pendulum, physics as μ (Gaussian actions, T = 200)",
             "IMPORT(β>0)",
             [(label, d, m, ref) for label, d in pendulum for m, ref in _against(d)],
+        ),
+        (
+            "HalfCheetah, μ in the reward only, r_{t−1} observed (Gaussian actions, T = 200, 1.3·10⁶)",
+            "IMPORT(β>0)",
+            [(label, d, m, ref) for label, d in cheetah for m, ref in _against(d)],
         ),
         (
             "Acrobot ρ = 0.01, IMPORT(β>0), one preset value changed (3 seeds, 6·10⁶)",
