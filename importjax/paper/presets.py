@@ -98,7 +98,7 @@ def _halfcheetah(family: str, what: str) -> Preset:
         f"Beyond the paper: {what} (brax, Gaussian actions, T = 200)",
         tuple(Setting(f"rho={rho}", family, {"rho": rho}) for rho in (0.0, 0.05)),
         ("ts", "rnn", "ti", "import-b0", "import", "informed"),
-        paper_env_steps=2_000_000,  # the comparison's budget (HALFCHEETAH_GRID)
+        paper_env_steps=1_300_000,  # the comparison's budget (HALFCHEETAH_GRID)
         quick_env_steps=500_000,
         grid=HALFCHEETAH_GRID,
         quick_grid=HALFCHEETAH_GRID,
@@ -165,10 +165,11 @@ PENDULUM_GRID = {
 
 # Beyond the paper: brax's HalfCheetah families, one configuration for every method, chosen on the
 # informed oracle at a fixed target of 1.5 m/s (experiments/results/halfcheetah-vel-oracle-fixed-1e7):
-# η = 1e-3 with initial log-std −1 reaches 80 % of its rise by 1.3e6 steps, and at 2e6 (−133.4) 92 % of
-# its rise from standing still (−300) to 1e7 (−118.4); log-std 0 gets there only after 4.8e6, and
-# η = 3e-3 ends lower (−161.1 and −265.3 at 1e7). 16 evaluation episodes every 40 updates, as brax's
-# physics makes an episode about 1000× dearer.
+# η = 1e-3 with initial log-std −1 reaches 80 % of its rise from standing still (−300) to 1e7 (−118.4)
+# by 1.3e6 steps, the comparison's budget, as the oracle still improves at 1e7 and 36 runs of 1e7 a
+# family are past these cores (1.3e6 took 64 min a family on a 2-core AMD EPYC); log-std 0 gets there
+# only after 4.8e6, and η = 3e-3 ends lower (−161.1 and −265.3 at 1e7). 16 evaluation episodes every
+# 40 updates, as brax's physics makes an episode about 1000× dearer.
 HALFCHEETAH_GRID = {**PENDULUM_QUICK_GRID, "lr": [1e-3], "episodes_per_update": [4], "init_log_std": [-1.0]}
 
 PRESETS = {
