@@ -225,6 +225,10 @@ def budgets_section() -> list[str]:
     intervals = {row[2] for row in rows}
     if len(intervals) == 1:  # one interval for every run: said once, below the table
         header, rows = [h for i, h in enumerate(header) if i != 2], [[*r[:2], r[3]] for r in rows]
+    same: dict[tuple[str, ...], list[str]] = {}  # directories that ran the same budget and grid: one row
+    for row in rows:
+        same.setdefault(tuple(row[1:]), []).append(row[0])
+    rows = [[", ".join(directories), *rest] for rest, directories in same.items()]
     once = (
         f" Each of these runs evaluates every {next(iter(intervals))} updates." if len(intervals) == 1 else ""
     )

@@ -152,7 +152,7 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
             [(label, d, m, ref) for label, d in pendulum for m, ref in _against(d)],
         ),
         (
-            "HalfCheetah, μ in the reward only, r_{t−1} observed (Gaussian actions, T = 200, 1.3·10⁶)",
+            "HalfCheetah (brax), μ in the reward only, r_{t−1} observed (Gaussian actions, T = 200)",
             "IMPORT(β>0)",
             [(label, d, m, ref) for label, d in cheetah for m, ref in _against(d)],
         ),
