@@ -131,8 +131,8 @@ def claims_section() -> list[str]:
     return table(["claim of the paper", "ours, by the rule", "results (experiments/results/)"], rows)
 
 
-def standing(lines: list[list[str]]) -> list[str]:
-    """Per setting, where IMPORT(β>0) stands against each row's method, in words, from the verdicts."""
+def standing(lines: list[list[str]], reference: str) -> list[str]:
+    """Per setting, where the reference stands against each row's method, in words, from the verdicts."""
     words = {"behind": "ahead of", "not separated": "level with", "ahead": "behind"}
     out = []
     for setting, group in itertools.groupby(lines, key=lambda line: line[0]):
@@ -140,15 +140,13 @@ def standing(lines: list[list[str]]) -> list[str]:
         parts = [
             f"{w} {', '.join(ms)}" for v, w in words.items() if (ms := [r[1] for r in rows if r[4] == v])
         ]
-        out.append(f"- {setting}: IMPORT(β>0) {'; '.join(parts)}.")
+        out.append(f"- {setting}: {reference} {'; '.join(parts)}.")
     return out + [""]
 
 
 def beyond_section() -> list[str]:
     out = []
     for title, reference, rows in beyond():
-        if not rows:  # a comparison with no run in experiments/results
-            continue
         lines = []
         for label, directory, method, ref in rows:
             c, shown, verdict, where = cell(directory, method), "—", "—", f"`{directory}`"
@@ -160,7 +158,7 @@ def beyond_section() -> list[str]:
             lines.append([label, LABELS[method], fmt(c), shown, verdict, steps(directory), where])
         out += [f"### {title}", ""]
         if all(ref == (directory, "import") for _, directory, _, ref in rows):
-            out += wide(lines, reference) + standing(lines)
+            out += wide(lines, reference) + standing(lines, reference)
             continue
         header = ["setting", "method", "ours", reference or "—", "verdict", "env steps per run", "results"]
         out += table(header, lines)

@@ -143,7 +143,6 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
         (f"{name} ρ={r}", f"{family}-1.3e6/rho_{r}")
         for family, name in (("halfcheetah-dir", "direction"), ("halfcheetah-vel", "velocity"))
         for r in (0.0, 0.05)
-        if (RESULTS / f"{family}-1.3e6/rho_{r}").is_dir()
     ]
     return [
         (
