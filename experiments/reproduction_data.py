@@ -139,6 +139,7 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
         ("L = 20", "l20"),
     )
     pendulum = [(f"ρ={r}", f"pendulum-1e7/rho_{r}") for r in (0.0, 0.05)]
+    h32, h16_32 = "maze3d-a-hs32-6e6-partial", "maze3d-a-hs16-32-at-2.9e6"
     cheetah = [
         (f"{name} ρ={r}", f"{family}-1.3e6/rho_{r}")
         for family, name in (("halfcheetah-dir", "direction"), ("halfcheetah-vel", "velocity"))
@@ -181,6 +182,14 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
                     "import-head-from-informed",
                     ("ablations/maze2d-b-import-5e6", "import"),
                 ),
+            ],
+        ),
+        (
+            "Maze3d A, hidden size hs from the maze grid {16, 32} (3 seeds)",
+            "IMPORT(β>0)",
+            [
+                ("hs 16 against hs 32", learner["Maze3d A"], "import", (h32, "import")),
+                ("hs selected per method", h16_32, "ts", (h16_32, "import")),
             ],
         ),
         (
