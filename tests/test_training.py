@@ -191,3 +191,28 @@ def test_l_step_returns_are_a_grid_key_shown_only_when_named():
     assert "return_steps" not in without.summary()["methods"]["rnn"]["best_config"]
     # 5-step returns bootstrap with the critic: the runs differ from Monte-Carlo ones.
     assert not np.array_equal(with_l.methods["rnn"].val_return, without.methods["rnn"].val_return)
+
+
+def test_seeds_of_a_larger_sweep_are_the_smaller_sweeps_and_first_seed_gives_fresh_ones():
+    small, large = tiny_sweep(seeds=2), tiny_sweep(seeds=4)
+    fresh = tiny_sweep(seeds=2, first_seed=2)
+    for a, b, c in zip(
+        records(small, "import"), records(large, "import"), records(fresh, "import"), strict=True
+    ):
+        np.testing.assert_array_equal(a, b[:, :2])  # seeds 0-1 of a 4-seed sweep: the 2-seed sweep's bits
+        np.testing.assert_array_equal(c, b[:, 2:])  # seeds 2-3: what first_seed = 2 trains
+    assert not np.array_equal(small.methods["import"].val_return, fresh.methods["import"].val_return)
+
+
+def test_runs_from_first_seed_share_no_key_with_the_seeds_before_it():
+    from importjax.sweeps.sweep import Sweep
+
+    def run_keys(first_seed):
+        spec = importjax.SweepSpec("bandit", TINY_ENV, ("import",), seeds=3, first_seed=first_seed)
+        (run,) = Sweep.create(spec).runs["import"]
+        return {tuple(np.asarray(k)) for key in run.keys for k in jax.random.split(key, 3)} | {
+            tuple(k) for k in run.keys
+        }  # each run's key and the init, evaluation and training keys split from it
+
+    assert not run_keys(0) & run_keys(3)
+    assert len(run_keys(0)) == 12

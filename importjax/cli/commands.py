@@ -82,6 +82,9 @@ def sweep(
     env_option: Annotated[tuple[str, ...], tyro.conf.arg(help=ENV_OPTION_HELP)] = (),
     methods: Annotated[tuple[str, ...], tyro.conf.arg(help=METHOD_HELP)] = D["methods"],
     seeds: Annotated[int, _field_help("seeds", "independent seeds per configuration")] = D["seeds"],
+    first_seed: Annotated[
+        int, _field_help("first_seed", "the first seed: runs are keyed by FIRST_SEED, FIRST_SEED + 1, ...")
+    ] = D["first_seed"],
     total_env_steps: Annotated[
         int, _field_help("total_env_steps", "budget of every run (π_μ's steps too)")
     ] = D["total_env_steps"],
@@ -123,7 +126,7 @@ def sweep(
     group.join()
     flags = dict(
         env=env, env_options=parse_options(env_option, "--env-option"), methods=methods, seeds=seeds,
-        total_env_steps=total_env_steps, grid=parse_grid(grid), eval_every=eval_every,
+        first_seed=first_seed, total_env_steps=total_env_steps, grid=parse_grid(grid), eval_every=eval_every,
         eval_episodes=eval_episodes, evals_per_chunk=evals_per_chunk, algorithm=algorithm,
     )  # fmt: skip
     spec = SweepSpec(**flags) if config is None else spec_from_file(config, flags)

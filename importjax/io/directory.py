@@ -25,7 +25,7 @@ from importjax.io.summary import FILE as SUMMARY_FILE
 from importjax.io.summary import read_summary
 from importjax.sweeps.distributed import barrier, primary
 from importjax.sweeps.results import MethodResult
-from importjax.sweeps.spec import SweepError, SweepSpec
+from importjax.sweeps.spec import SPEC_DEFAULTS, SweepError, SweepSpec
 
 CONFIG_FILE = "config.json"
 PARTIAL = "partial"
@@ -191,8 +191,10 @@ class RunDirectory:
 
 
 def _sweep_options(config: dict[str, Any]) -> dict[str, Any]:
-    """A config without where it ran and its budget history (neither is an option of the sweep)."""
-    return {k: v for k, v in config.items() if k not in (*GROUP_KEYS, "extended_from")}
+    """A config without where it ran and its budget history (neither is an option of the sweep), a
+    spec field it lacks at its default (a run made before the field existed resumes)."""
+    absent = {k: v for k, v in SPEC_DEFAULTS.items() if k not in config} if "env" in config else {}
+    return {k: v for k, v in {**absent, **config}.items() if k not in (*GROUP_KEYS, "extended_from")}
 
 
 def apply_extension(directory: Path, new_config: dict[str, Any]) -> None:

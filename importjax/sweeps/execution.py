@@ -90,6 +90,7 @@ class GroupRun:
     num_seeds: int
     evals_per_chunk: int
     policy: ExecutionPolicy
+    first_seed: int = 0  # the seed of row 0 of each configuration (`SweepSpec.first_seed`)
     state: RunState | None = None
     records: list[EvalRecord] = dataclasses.field(default_factory=list)  # on the host after `collect`
     progress: Progress | None = None
@@ -128,8 +129,8 @@ class GroupRun:
 
     @property
     def keys(self) -> np.ndarray:
-        """Each run's key, from its seed (on the host)."""
-        seeds = np.tile(np.arange(self.num_seeds), len(self.group.config_indices))
+        """Each run's key, PRNGKey(seed), rows config-major (on the host)."""
+        seeds = np.tile(self.first_seed + np.arange(self.num_seeds), len(self.group.config_indices))
         return np.asarray(jax.vmap(jax.random.PRNGKey)(seeds))
 
     def start(self) -> None:
@@ -188,5 +189,7 @@ def build_group_runs(
             trainer = Trainer(method, spec.total_env_steps, every, spec.eval_episodes)
             values = [v for v in group.values for _ in range(spec.seeds)]
             chunk = spec.evals_per_chunk if cls.learns else 1
-            runs[name].append(GroupRun(group, trainer, stack_hparams(values), spec.seeds, chunk, policy))
+            runs[name].append(
+                GroupRun(group, trainer, stack_hparams(values), spec.seeds, chunk, policy, spec.first_seed)
+            )
     return runs

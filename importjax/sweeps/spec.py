@@ -20,6 +20,7 @@ class SweepError(DomainError):
 # The allowed values of the spec's integer fields (bounds that keep one plan on one machine's scale).
 FIELD_DOMAINS = {
     "seeds": integer(1, 1000),
+    "first_seed": integer(0, 2**31 - 1001),  # PRNGKey takes int32 seeds
     "total_env_steps": integer(1, 2_000_000_000),  # the train state counts env steps in int32
     "eval_every": integer(1, 10**7),
     "eval_episodes": integer(1, 100_000),
@@ -83,6 +84,9 @@ class SweepSpec:
     env_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     methods: tuple[str, ...] = ("import", "rnn")
     seeds: int = 3
+    # Run i of every configuration is keyed by PRNGKey(first_seed + i): seeds first_seed, ...,
+    # first_seed + seeds - 1 (a confirmation's fresh seeds start past the selection's).
+    first_seed: int = 0
     total_env_steps: int = 300_000
     grid: Mapping[str, tuple[float, ...]] = dataclasses.field(default_factory=dict)
     eval_every: int | None = None  # updates between evaluations; None: about 40 evaluations per run
