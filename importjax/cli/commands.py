@@ -27,7 +27,18 @@ from importjax.cli.monitor import Monitor
 from importjax.io.directory import PARTIAL, RunDirectory, check_new, check_resumable, sweep_config
 from importjax.io.files import write_atomic
 from importjax.io.render import render_episodes
-from importjax.io.report import env_title, metrics, plot_curves, results_title, table_markdown, write_results
+from importjax.io.report import (
+    INTERVALS_FILE,
+    env_title,
+    has_intervals,
+    intervals_markdown,
+    metrics,
+    plot_curves,
+    results_title,
+    selected_cells,
+    table_markdown,
+    write_results,
+)
 from importjax.io.runner import RunOptions, results_so_far, run_sweep
 from importjax.io.trained import load
 from importjax.paper.presets import PRESETS
@@ -248,10 +259,15 @@ def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
         print((run.path / PARTIAL / "table.md").read_text())
         print(f"results so far in {run.path / PARTIAL}/")
         return
-    summary = run.summary()
-    table = table_markdown({results_title(summary, run.curves(), run.setting): summary})
+    summary, curves = run.summary(), run.curves()
+    title = results_title(summary, curves, run.setting)
+    table = table_markdown({title: summary})
     write_atomic(run.path / "table.md", table)
     print(table)
+    if has_intervals(curves):  # from MIN_SEEDS seeds: each cell's interval and the verdicts
+        intervals = intervals_markdown(selected_cells(curves), title)
+        write_atomic(run.path / INTERVALS_FILE, intervals)
+        print(intervals)
 
 
 def plot(

@@ -1,5 +1,6 @@
-"""Tables and plots of results: table.md (ours beside the paper's) and curves.png, and the results files
-a finished sweep writes (curves.npz, table.md, curves.png, summary.json)."""
+"""Tables and plots of results: table.md (ours beside the paper's), intervals.md (cells with their
+bootstrap intervals, `sweeps.intervals`) and curves.png, and the results files a finished sweep writes
+(curves.npz, table.md, intervals.md from `MIN_SEEDS` seeds, curves.png, summary.json)."""
 
 from __future__ import annotations
 
@@ -14,11 +15,21 @@ from importjax.io.curves import write_curves
 from importjax.io.files import write_atomic
 from importjax.io.summary import FILE as SUMMARY_FILE
 from importjax.io.summary import write_summary
+from importjax.sweeps.intervals import (
+    CONFIDENCE,
+    MIN_SEEDS,
+    REPS,
+    improvement_interval,
+    mean_interval,
+    verdict,
+)
 from importjax.sweeps.results import MethodResult, SweepResult, config_label
 from importjax.sweeps.selection import smooth
 from importjax.systems.methods import METHODS
 
 SEED_STYLES = ("-", "--", ":", "-.")
+INTERVALS_FILE = "intervals.md"
+REFERENCE = "import"  # the method intervals.md compares every other with, where the run has it
 
 
 def method_label(method: str) -> str:
@@ -57,6 +68,49 @@ def table_markdown(
                 value = paper.get(name, {}).get(method)
                 cells.append(f"{value[0]:.2f}({value[1]:.2f})" if value else "—")
         lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(line for line in lines if line != "") + "\n"
+
+
+def selected_cells(methods: dict[str, MethodResult]) -> dict[str, np.ndarray]:
+    """Per method, each seed's test return at its best validation, in the selected configuration (the
+    selection of summary.json); methods whose every configuration diverged are left out."""
+    cells = {}
+    for name, result in methods.items():
+        selection = result.selection()
+        if selection.best_config >= 0:
+            cells[name] = selection.test_at_best_val[selection.best_config]
+    return cells
+
+
+def has_intervals(methods: dict[str, MethodResult]) -> bool:
+    """Whether the run has seeds enough for intervals."""
+    return any(result.test_return.shape[1] >= MIN_SEEDS for result in methods.values())
+
+
+def intervals_markdown(cells: dict[str, np.ndarray], title: str = "", reference: str = REFERENCE) -> str:
+    """Methods as rows: the mean over seeds [95 % interval]; beside it P(reference > method) [95 %
+    interval] and the verdict it gives (reference ahead, level or behind)."""
+    order = method_order(set(cells))
+    reference = reference if reference in cells else order[0]
+    label = method_label(reference)
+    lines = [
+        f"## {title}\n" if title else "",
+        f"Mean over {max(len(v) for v in cells.values())} seeds of the test return at each seed's best "
+        f"validation, [{CONFIDENCE:.0%} percentile interval of {REPS:,} stratified bootstrap resamples]; "
+        f"P({label} > X) and its interval likewise; {label} ahead when that interval lies above 0.5, "
+        "behind when below, level otherwise.\n",
+        f"| Method | test return | P({label} > X) | {label} is |",
+        "|---|---|---|---|",
+    ]
+    comparable = np.isfinite(cells[reference]).all()
+    for method in order:
+        scores = np.asarray(cells[method], float)
+        cell = str(mean_interval(scores)) if np.isfinite(scores).all() else "diverged"
+        if method == reference or not (comparable and np.isfinite(scores).all()):
+            lines.append(f"| {method_label(method)} | {cell} | — | — |")
+            continue
+        improvement = improvement_interval(cells[reference], scores)
+        lines.append(f"| {method_label(method)} | {cell} | {improvement} | {verdict(improvement)} |")
     return "\n".join(line for line in lines if line != "") + "\n"
 
 
@@ -195,6 +249,8 @@ def write_results(directory: Path, result: SweepResult, name: str | None = None)
     title = results_title(summary, result.methods, name)
     write_curves(directory / CURVES_FILE, result.methods)
     write_atomic(directory / "table.md", table_markdown({title: summary}))
+    if has_intervals(result.methods):
+        write_atomic(directory / INTERVALS_FILE, intervals_markdown(selected_cells(result.methods), title))
     plot_curves(directory / "curves.png", summary, result.methods, title)
     write_summary(directory / SUMMARY_FILE, summary)  # last: summary.json marks a run finished
     return summary
