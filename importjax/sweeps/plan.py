@@ -71,6 +71,10 @@ def plan_method(name: str, problem: Problem, grid: Mapping[str, Sequence[float]]
 
 
 def plan(
-    problem: Problem, methods: Sequence[str], grid: Mapping[str, Sequence[float]]
+    problem: Problem,
+    methods: Sequence[str],
+    grid: Mapping[str, Sequence[float]],
+    method_grids: Mapping[str, Mapping[str, Sequence[float]]] | None = None,
 ) -> dict[str, MethodPlan]:
-    return {name: plan_method(name, problem, grid) for name in methods}
+    """Every method's plan, from its own grid in `method_grids` or else `grid`."""
+    return {name: plan_method(name, problem, (method_grids or {}).get(name, grid)) for name in methods}

@@ -33,15 +33,17 @@ def check_positive_int(field: str, value: Any) -> int:
     return integer(1).check(field, value, SweepError)
 
 
-def check_grid(grid: Mapping[str, Sequence[float]] | None) -> dict[str, tuple[float, ...]]:
+def check_grid(
+    grid: Mapping[str, Sequence[float]] | None, field: str = "grid"
+) -> dict[str, tuple[float, ...]]:
     """A grid of known keys, each a non-empty list of values inside the key's domain."""
     checked = {}
     for key, values in dict(grid or {}).items():
         if key not in GRID_DOMAINS:
-            raise SweepError(f"grid: unknown key {key!r}; allowed: {', '.join(GRID_DOMAINS)}")
+            raise SweepError(f"{field}: unknown key {key!r}; allowed: {', '.join(GRID_DOMAINS)}")
         if not isinstance(values, list | tuple) or not values:
-            raise SweepError(f"grid.{key}: got {values!r}, allowed: a non-empty list of numbers")
-        checked[key] = tuple(GRID_DOMAINS[key].check(f"grid.{key}", v, SweepError) for v in values)
+            raise SweepError(f"{field}.{key}: got {values!r}, allowed: a non-empty list of numbers")
+        checked[key] = tuple(GRID_DOMAINS[key].check(f"{field}.{key}", v, SweepError) for v in values)
     return checked
 
 
@@ -65,15 +67,34 @@ def reads(method: str) -> set[str]:
     return {*cls.value_keys, *cls.shape_keys} - set(cls.fixed_values)
 
 
-def check_read(grid: Mapping[str, Any], methods: Sequence[str]) -> None:
+def check_read(grid: Mapping[str, Any], methods: Sequence[str], field: str = "grid") -> None:
     """Refuse a grid key that none of `methods` reads, naming the methods that read it."""
     for key in grid:
         if not any(key in reads(name) for name in methods):
             readers = [name for name in METHODS if key in reads(name)]
             raise SweepError(
-                f"grid.{key}: read by none of the methods {', '.join(methods)}; allowed: a key one of them "
-                f"reads ({key} is read by {', '.join(readers) or 'no method'})"
+                f"{field}.{key}: read by none of the methods {', '.join(methods)}; allowed: a key one of "
+                f"them reads ({key} is read by {', '.join(readers) or 'no method'})"
             )
+
+
+def check_method_grids(method_grids: Any, methods: Sequence[str]) -> dict[str, dict[str, tuple[float, ...]]]:
+    """Per-method grids: each of a method of the sweep, of keys that method reads."""
+    if not isinstance(method_grids or {}, Mapping):
+        raise SweepError(f"method_grids: got {method_grids!r}, allowed: a mapping of method names to grids")
+    checked = {}
+    for name, grid in dict(method_grids or {}).items():
+        if name not in methods:
+            raise SweepError(
+                f"method_grids: {name!r} is not a method of the sweep; allowed: {', '.join(methods)}"
+            )
+        if not isinstance(grid, Mapping):
+            raise SweepError(
+                f"method_grids.{name}: got {grid!r}, allowed: a mapping of keys to lists of values"
+            )
+        checked[name] = check_grid(grid, f"method_grids.{name}")
+        check_read(checked[name], [name], f"method_grids.{name}")
+    return checked
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,15 +105,17 @@ class SweepSpec:
     env_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     methods: tuple[str, ...] = ("import", "rnn")
     seeds: int = 3
-    # Run i of every configuration is keyed by PRNGKey(first_seed + i): seeds first_seed, ...,
-    # first_seed + seeds - 1 (a confirmation's fresh seeds start past the selection's).
-    first_seed: int = 0
     total_env_steps: int = 300_000
     grid: Mapping[str, tuple[float, ...]] = dataclasses.field(default_factory=dict)
     eval_every: int | None = None  # updates between evaluations; None: about 40 evaluations per run
     eval_episodes: int = 100  # validation and test episodes per evaluation
     evals_per_chunk: int = 5  # evaluation periods per compiled chunk
     algorithm: str | None = None  # "a2c" or "reinforce"; None: the family's (the paper's) choice
+    # Run i of every configuration is keyed by PRNGKey(first_seed + i): seeds first_seed, ...,
+    # first_seed + seeds - 1 (a confirmation's fresh seeds start past the selection's).
+    first_seed: int = 0
+    # Per method, a grid that replaces `grid` for it: e.g. a confirmation's selected configuration.
+    method_grids: Mapping[str, Mapping[str, tuple[float, ...]]] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         set_field = object.__setattr__  # frozen: normalise once, here
@@ -109,6 +132,7 @@ class SweepSpec:
         set_field(self, "env_options", dict(self.env_options or {}))
         set_field(self, "methods", tuple(self.methods))
         set_field(self, "grid", check_grid(self.grid))
+        set_field(self, "method_grids", check_method_grids(self.method_grids, self.methods))
         if not self.methods:
             raise SweepError("methods: empty; allowed: " + ", ".join(METHODS))
         for name in self.methods:
@@ -119,22 +143,29 @@ class SweepSpec:
                 set_field(self, field, domain.check(field, getattr(self, field), SweepError))
         if self.algorithm is not None and self.algorithm not in ALGORITHMS:
             raise SweepError(f"algorithm: got {self.algorithm!r}, allowed: {', '.join(ALGORITHMS)}")
-        check_read(self.grid, self.methods)
+        check_read(self.grid, [m for m in self.methods if m not in self.method_grids] or self.methods[:1])
         problem = self.problem()  # the env and its options
         for name in self.methods:
             families = METHODS[name].families
             if families is not None and self.env not in families:
                 raise SweepError(f"methods: {name!r} runs on {', '.join(families)} only, not {self.env!r}")
         set_field(self, "env_options", type(problem.env).check_options(self.env_options))
-        if "init_log_std" in self.grid and not problem.action_head.log_std_size:
+        if (
+            any("init_log_std" in self.grid_of(m) for m in self.methods)
+            and not problem.action_head.log_std_size
+        ):
             raise SweepError(
                 f"grid.init_log_std: {self.env}'s actions are discrete, its policy has no log-std; "
                 "allowed: init_log_std only for a family with continuous (Box) actions"
             )
         for name in self.methods:
             if "informed_fraction" in METHODS[name].shape_keys:
-                for config in method_configs(METHODS[name], problem, self.grid):
+                for config in method_configs(METHODS[name], problem, self.grid_of(name)):
                     check_buffers(name, config.shape)
+
+    def grid_of(self, method: str) -> Mapping[str, tuple[float, ...]]:
+        """The grid `method`'s configurations are crossed from: its own, or the sweep's."""
+        return self.method_grids.get(method, self.grid)
 
     def problem(self) -> Problem:
         """The train-split problem (raises `TaskOptionError` for a bad env or option)."""
@@ -145,6 +176,9 @@ class SweepSpec:
         document = dataclasses.asdict(self)
         document["methods"] = list(self.methods)
         document["grid"] = {k: list(v) for k, v in self.grid.items()}
+        document["method_grids"] = {
+            m: {k: list(v) for k, v in grid.items()} for m, grid in self.method_grids.items()
+        }
         return document
 
     @classmethod

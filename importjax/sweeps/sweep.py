@@ -44,7 +44,7 @@ class Sweep:
         """Plan the groups of a (validated) spec, refusing plans beyond the memory available (`SweepError`)
         unless `check_memory` is off (to read a run's checkpoint); nothing compiles yet."""
         problem = spec.problem()
-        plans = plan(problem, spec.methods, spec.grid)
+        plans = plan(problem, spec.methods, spec.grid, spec.method_grids)
         policy = policy or ExecutionPolicy.for_backend()
         runs = build_group_runs(spec, problem, plans, policy)
         if check_memory:
