@@ -23,6 +23,7 @@ _EXPORTS = {
     "Sweep": "importjax.sweeps.sweep",
     "SweepResult": "importjax.sweeps.results",
     "sweep": "importjax.io.runner",
+    "confirm": "importjax.io.confirmation",
     "RunOptions": "importjax.io.runner",
     "RunDirectory": "importjax.io.directory",
     "load": "importjax.io.trained",

@@ -19,7 +19,7 @@ from typing import Any
 import tyro
 
 from envs_jax.domains import DomainError
-from importjax.cli import commands
+from importjax.cli import commands, confirm
 from importjax.cli.flags import check_given_once, one_line
 from importjax.io.files import WRITE_FAILED_EXIT, WriteError
 from importjax.sweeps.backend import configure_cpu_runtime
@@ -30,6 +30,7 @@ COMMANDS = {
     "sweep": commands.sweep,
     "reproduce": commands.reproduce,
     "resume": commands.resume,
+    "confirm": confirm.confirm,
     "report": commands.report,
     "plot": commands.plot,
     "rollout": commands.rollout,
