@@ -18,7 +18,7 @@ _EXPORTS = {
     "HParams": "importjax.systems.config",
     "Shape": "importjax.systems.config",
     "METHODS": "importjax.systems.methods",
-    "SweepError": "importjax.sweeps.spec",
+    "SweepError": "importjax.errors",
     "SweepSpec": "importjax.sweeps.spec",
     "Sweep": "importjax.sweeps.sweep",
     "SweepResult": "importjax.sweeps.results",

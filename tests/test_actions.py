@@ -8,9 +8,10 @@ import pytest
 from gymnax.environments import spaces
 
 import envs_jax
+from importjax.errors import SweepError
 from importjax.networks.actions import Categorical, Gaussian, action_head
 from importjax.sweeps.plan import plan
-from importjax.sweeps.spec import SweepError, SweepSpec
+from importjax.sweeps.spec import SweepSpec
 from importjax.systems.methods import METHODS
 from importjax.systems.problems import make_problem
 

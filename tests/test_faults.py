@@ -12,12 +12,12 @@ from pathlib import Path
 import pytest
 
 from importjax.cli.main import main
+from importjax.errors import SweepError, WriteError
 from importjax.io.directory import sweep_config
-from importjax.io.files import WriteError
 from importjax.io.runner import RunOptions, run_sweep
 from importjax.sweeps import resources
 from importjax.sweeps.backend import ExecutionPolicy
-from importjax.sweeps.spec import SweepError, SweepSpec
+from importjax.sweeps.spec import SweepSpec
 from importjax.sweeps.sweep import Sweep
 
 from tiny import TINY_ENV, TINY_GRID, tiny_cli_args

@@ -12,7 +12,8 @@ import pytest
 from PIL import Image
 
 import envs_jax
-from importjax.io.render import RenderError, family_of, output_suffix, render_episodes, write_episodes
+from importjax.errors import RenderError
+from importjax.io.render import family_of, output_suffix, render_episodes, write_episodes
 from importjax.render import bandit, canvas, maze
 from importjax.render.episodes import collect
 

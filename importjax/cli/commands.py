@@ -24,6 +24,7 @@ from importjax.cli.flags import (
 )
 from importjax.cli.group import Group, GroupFlags
 from importjax.cli.monitor import Monitor
+from importjax.errors import SweepError
 from importjax.io.directory import PARTIAL, RunDirectory, check_new, check_resumable, sweep_config
 from importjax.io.files import write_atomic
 from importjax.io.render import render_episodes
@@ -37,7 +38,7 @@ from importjax.sweeps.distributed import (
     primary,
     primary_value,
 )
-from importjax.sweeps.spec import FIELD_DOMAINS, SPEC_DEFAULTS, SweepError, SweepSpec, check_positive_int
+from importjax.sweeps.spec import FIELD_DOMAINS, SPEC_DEFAULTS, SweepSpec, check_positive_int
 from importjax.sweeps.sweep import Sweep
 from importjax.systems.config import GRID_DOMAINS
 from importjax.systems.methods import METHODS

@@ -11,7 +11,8 @@ from typing import Annotated, Any
 
 import tyro
 
-from importjax.sweeps.spec import SPEC_DEFAULTS, SweepError, SweepSpec
+from importjax.errors import SweepError
+from importjax.sweeps.spec import SPEC_DEFAULTS, SweepSpec
 
 LIST_FLAGS = ("--methods", "--grid", "--env-option")  # flags taking several values
 

@@ -1,8 +1,9 @@
 """The `importjax` command line: one parser (tyro) over the commands, one line per error, exit codes.
 
-Exit codes: 0 done; 1 an unexpected error (a traceback); 2 refused input (one line, nothing changed);
-3 the stall watchdog stopped a wedged run; 4 a process group lost a member; 5 a file could not be
-written (a full disk: one line naming it; the files before it are kept); 130 interrupted; 143 SIGTERM.
+Exit codes (`importjax.errors`): 0 done; 1 an unexpected error (a traceback); 2 refused input (one line,
+nothing changed); 3 the stall watchdog stopped a wedged run; 4 a process group lost a member; 5 a file
+could not be written (a full disk: one line naming it; the files before it are kept); 130 interrupted;
+143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -21,11 +22,17 @@ import tyro
 from envs_jax.domains import DomainError
 from importjax.cli import commands
 from importjax.cli.flags import check_given_once, one_line
-from importjax.io.files import WRITE_FAILED_EXIT, WriteError
+from importjax.errors import (
+    INTERRUPTED_EXIT,
+    PEER_LOST_EXIT,
+    TERMINATED_EXIT,
+    USAGE_EXIT,
+    WRITE_FAILED_EXIT,
+    WriteError,
+)
 from importjax.sweeps.backend import configure_cpu_runtime
-from importjax.sweeps.distributed import PEER_LOST_EXIT, PeerLostError, ProcessGroupError, leave
+from importjax.sweeps.distributed import PeerLostError, ProcessGroupError, leave
 
-USAGE_ERROR = 2
 COMMANDS = {
     "sweep": commands.sweep,
     "reproduce": commands.reproduce,
@@ -54,7 +61,7 @@ def main(argv: list[str] | None = None) -> None:
     enable_compilation_cache()
     # A scheduler's SIGTERM unwinds like an exception, so a run stopped before its first checkpoint is
     # removed and a later one says how to resume.
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(TERMINATED_EXIT))
     stderr, parsing = sys.stderr, io.StringIO()
 
     def after_parsing(command: Callable) -> Callable:
@@ -77,20 +84,20 @@ def main(argv: list[str] | None = None) -> None:
         except SystemExit as exit_info:
             if sys.stderr is parsing and exit_info.code not in (0, None) and parsing.getvalue().strip():
                 print(one_line(parsing.getvalue()), file=stderr)
-                raise SystemExit(USAGE_ERROR) from None
+                raise SystemExit(USAGE_EXIT) from None
             raise
         finally:
             sys.stderr = stderr
     except (DomainError, ProcessGroupError) as error:
         print(f"importjax: error: {error}", file=sys.stderr)
-        exit_with(USAGE_ERROR)
+        exit_with(USAGE_EXIT)
     except (PeerLostError, WriteError) as error:  # exit codes: this module's docstring
         print(f"importjax: error: {error}", file=sys.stderr)
         status = PEER_LOST_EXIT if isinstance(error, PeerLostError) else WRITE_FAILED_EXIT
         exit_with(status, at_once=getattr(error, "background", False))  # a failed save's threads print
     except KeyboardInterrupt:
         print("importjax: interrupted", file=sys.stderr)
-        exit_with(130)
+        exit_with(INTERRUPTED_EXIT)
     except SystemExit as exit_info:
         if exit_info.code not in (0, None):
             exit_with(exit_info.code if isinstance(exit_info.code, int) else 1)

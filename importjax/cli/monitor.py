@@ -8,9 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from importjax.errors import SweepError
 from importjax.sweeps.distributed import primary
 from importjax.sweeps.results import config_label
-from importjax.sweeps.spec import SweepError
 from importjax.sweeps.sweep import Sweep
 
 

@@ -12,7 +12,8 @@ from typing import Any
 
 import orbax.checkpoint as ocp
 
-from importjax.io.files import MB, RunDirectoryError, free_mb, reason, write_failure
+from importjax.errors import RunDirectoryError
+from importjax.io.files import MB, free_mb, reason, write_failure
 from importjax.sweeps.distributed import barrier, gather_ints, primary
 from importjax.sweeps.resources import disk_bytes
 from importjax.sweeps.sweep import Sweep

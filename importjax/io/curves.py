@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from importjax.io.files import RunDirectoryError, reason, write_atomic
+from importjax.errors import RunDirectoryError
+from importjax.io.files import reason, write_atomic
 from importjax.sweeps.results import MethodResult, config_label, parse_config_label
 
 FILE = "curves.npz"

@@ -17,15 +17,16 @@ from pathlib import Path
 from typing import Any
 
 from envs_jax.domains import DomainError
+from importjax.errors import RunDirectoryError, SweepError
 from importjax.io.checkpoints import CHECKPOINTS, has_checkpoint
 from importjax.io.curves import FILE as CURVES_FILE
 from importjax.io.curves import read_curves
-from importjax.io.files import RunDirectoryError, read_json, reason, write_json
+from importjax.io.files import read_json, reason, write_json
 from importjax.io.summary import FILE as SUMMARY_FILE
 from importjax.io.summary import read_summary
 from importjax.sweeps.distributed import barrier, primary
 from importjax.sweeps.results import MethodResult
-from importjax.sweeps.spec import SweepError, SweepSpec
+from importjax.sweeps.spec import SweepSpec
 
 CONFIG_FILE = "config.json"
 PARTIAL = "partial"

@@ -9,22 +9,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from importjax.sweeps.spec import SweepError
+from importjax.errors import RunDirectoryError, WriteError
 
-WRITE_FAILED_EXIT = 5  # the exit status of a run stopped by a failed write (a full disk, most often)
 MB = 10**6
-
-
-class RunDirectoryError(SweepError):
-    """A run directory is damaged, inconsistent with the sweep, or in use by another process."""
-
-
-class WriteError(OSError):
-    """A run file could not be written (the disk is full, the file system read-only, ...). Files written
-    before it are intact. Not a `SweepError`: the run was not refused, it stopped. `background`: writes
-    of the failed file may still be running in other threads (Orbax's, of a checkpoint)."""
-
-    background = False
 
 
 def reason(error: BaseException) -> str:

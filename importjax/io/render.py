@@ -10,7 +10,7 @@ import jax
 import numpy as np
 
 import envs_jax
-from envs_jax.domains import DomainError
+from importjax.errors import RenderError
 from importjax.io.files import write_atomic
 from importjax.render import bandit, canvas, cheetah, classic, maze
 from importjax.render.episodes import Episodes, TrainedPolicy, collect
@@ -19,10 +19,6 @@ from importjax.render.episodes import Episodes, TrainedPolicy, collect
 SUFFIXES = {"bandit": ".png", "halfcheetah-vel": ".html", "halfcheetah-dir": ".html"}
 # Milliseconds per GIF frame: the mazes step by cells, the others near their physics' time step.
 FRAME_MS = {"maze2d": 200, "maze3d": 200, "cartpole": 40, "cartpole-task": 40, "acrobot": 100, "pendulum": 50}
-
-
-class RenderError(DomainError):
-    """A rendering's request is outside what can be drawn or written."""
 
 
 def output_suffix(family: str) -> str:

@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from importjax.errors import WriteError
 from importjax.io.checkpoints import (
     checkpoint_manager,
     finish_saving,
@@ -25,7 +26,7 @@ from importjax.io.directory import (
     new_directory,
     sweep_config,
 )
-from importjax.io.files import MB, WriteError, free_mb, write_json
+from importjax.io.files import MB, free_mb, write_json
 from importjax.io.report import write_results
 from importjax.sweeps.backend import Watchdog, stall_seconds
 from importjax.sweeps.distributed import (

@@ -13,7 +13,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from importjax.io.files import RunDirectoryError, read_json, write_json
+from importjax.errors import RunDirectoryError
+from importjax.io.files import read_json, write_json
 
 FILE = "summary.json"
 

@@ -9,11 +9,10 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from importjax.errors import RunDirectoryError, SweepError
 from importjax.io.directory import RunDirectory
-from importjax.io.files import RunDirectoryError
 from importjax.networks.actions import ActionHead
 from importjax.sweeps.results import MethodResult, config_label
-from importjax.sweeps.spec import SweepError
 from importjax.sweeps.sweep import Sweep
 from importjax.systems.rollout import Policy
 

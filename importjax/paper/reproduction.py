@@ -8,6 +8,7 @@ from pathlib import Path
 
 import jax
 
+from importjax.errors import SweepError
 from importjax.io.directory import (
     CONFIG_FILE,
     RunDirectory,
@@ -24,7 +25,7 @@ from importjax.io.summary import FILE as SUMMARY_FILE
 from importjax.io.summary import read_summary
 from importjax.paper.presets import PRESETS, Preset
 from importjax.sweeps.distributed import primary
-from importjax.sweeps.spec import SweepError, check_positive_int
+from importjax.sweeps.spec import check_positive_int
 from importjax.sweeps.sweep import Sweep
 
 # Drives one setting's sweep: (sweep, directory, config, resume, options), as `run_sweep`.

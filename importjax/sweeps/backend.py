@@ -13,9 +13,7 @@ from typing import Any
 
 import jax
 
-from importjax.sweeps.spec import SweepError
-
-STALLED_EXIT = 3  # the exit status of a process the watchdog stops
+from importjax.errors import STALLED_EXIT, SweepError
 
 
 @dataclasses.dataclass(frozen=True)

@@ -21,7 +21,6 @@ from typing import Any
 import jax
 import numpy as np
 
-PEER_LOST_EXIT = 4  # the exit status of a process whose group lost a member
 RESUME_ADVICE = "the checkpoints are kept: rerun every process with --resume"
 MAX_PROCESSES = 4096
 ENVIRONMENT = {  # option: the variable it falls back to
@@ -32,8 +31,9 @@ ENVIRONMENT = {  # option: the variable it falls back to
 
 
 class ProcessGroupError(ValueError):
-    """A process-group option (flag or environment variable) outside its domain. (Not a `DomainError`:
-    this module loads before gymnax and the env families, which start JAX's backend on import.)"""
+    """A process-group option (flag or environment variable) outside its domain. (Not a `DomainError`, nor
+    in `importjax.errors`: this module loads before gymnax and the env families, which start JAX's
+    backend on import.)"""
 
 
 class PeerLostError(RuntimeError):
@@ -289,6 +289,8 @@ class PeerWatch:
             file=sys.stderr,
             flush=True,
         )
+        from importjax.errors import PEER_LOST_EXIT  # loads the families: only once the group is joined
+
         leave(PEER_LOST_EXIT)
 
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
+from importjax.errors import SweepError
 from importjax.sweeps.execution import GroupRun
-from importjax.sweeps.spec import SweepError
 
 GIB = 2**30
 FLOAT_BYTES = 4

@@ -6,16 +6,12 @@ import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from envs_jax.domains import DomainError, integer
+from envs_jax.domains import integer
+from importjax.errors import SweepError
 from importjax.sweeps.plan import method_configs
 from importjax.systems.config import GRID_DOMAINS, Shape
 from importjax.systems.methods import METHODS
 from importjax.systems.problems import ALGORITHMS, Problem, make_problem
-
-
-class SweepError(DomainError):
-    """A sweep argument is invalid (raised before anything compiles)."""
-
 
 # The allowed values of the spec's integer fields (bounds that keep one plan on one machine's scale).
 FIELD_DOMAINS = {
