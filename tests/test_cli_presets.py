@@ -8,7 +8,7 @@ import pytest
 from importjax.cli.main import main
 from importjax.io.directory import RunDirectory
 from importjax.paper.presets import PRESETS
-from importjax.paper.reproduction import Reproduction, reproduce
+from importjax.paper.reproduction import Reproduction, reproduce, slug
 from importjax.sweeps.sweep import Sweep
 
 
@@ -38,6 +38,25 @@ def test_a_reproduction_resumes_with_the_grid_it_began_with(tmp_path, monkeypatc
             main(["resume", str(out), "--quiet"])
         assert exit_info.value.code == 2 and f"inconsistent (grid: {grid!r})" in capsys.readouterr().err
     assert grids == [began] * 2
+
+
+def test_a_reproduction_lists_its_settings_in_table_order(tmp_path):
+    """config.json names the settings' directories (the run directory reads them without the presets);
+    one without the list gives its settings by directory name."""
+
+    def begin_setting(sweep, directory, config, resume, options):
+        directory.mkdir()
+        (directory / "config.json").write_text(json.dumps(config))
+
+    out = tmp_path / "table4"
+    reproduce(Reproduction("table4", "3200", 1), out, False, run_setting=begin_setting)
+    names = [s.name for s in PRESETS["table4"].settings]
+    assert [run.setting for run in RunDirectory.load(out).settings()] == names
+    config = json.loads((out / "config.json").read_text())
+    assert "settings" not in json.loads((out / config["settings"][0] / "config.json").read_text())
+    (out / "config.json").write_text(json.dumps({k: v for k, v in config.items() if k != "settings"}))
+    by_name = sorted(names, key=slug)
+    assert [run.setting for run in RunDirectory.load(out).settings()] == by_name != names
 
 
 @pytest.mark.slow

@@ -33,15 +33,9 @@ PARTIAL = "partial"
 LOCK_FILE = ".lock"
 GROUP_KEYS = ("processes", "devices")  # where a run was made: config.json records them
 KEPT_IN_PLACE = (CONFIG_FILE, CHECKPOINTS, LOCK_FILE, "tensorboard")
-# A reproduction's config.json: what `importjax reproduce` was given, each checked when read.
-REPRODUCTION_CHECKS = {
-    "preset": lambda v: isinstance(v, str),
-    "budget": lambda v: isinstance(v, str) and (v in ("quick", "paper") or v.isdigit()),
-    "seeds": lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
-    "eval_episodes": lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
-    "eval_every": lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1,
-    "grid": lambda v: isinstance(v, dict) and all(isinstance(x, list) and x for x in v.values()),
-}
+SETTINGS_KEY = "settings"  # a reproduction's config.json: its settings' directory names, in table order
+# What config.json records of where and how far a run went; none is an option of the sweep.
+RECORD_KEYS = (*GROUP_KEYS, "extended_from", SETTINGS_KEY)
 
 
 def group_context() -> dict[str, int]:
@@ -81,14 +75,12 @@ class RunDirectory:
             raise SweepError(f"directory: {str(path)!r} holds no {CONFIG_FILE}; allowed: a run directory")
         config = read_json(file)
         if config.get("command") == "reproduce" and "setting" not in config:
-            from importjax.paper.presets import PRESETS
-
-            for key, ok in {**REPRODUCTION_CHECKS, "preset": lambda v: v in PRESETS}.items():
-                if key not in config or not ok(config[key]):
-                    raise RunDirectoryError(
-                        f"{file}: inconsistent ({key}: {config.get(key)!r}); allowed: a config.json "
-                        "importjax wrote"
-                    )
+            names = config.get(SETTINGS_KEY, [])  # the rest `paper.reproduction.Reproduction.of` checks
+            if not (isinstance(names, list) and all(_is_name(n) for n in names)):
+                raise RunDirectoryError(
+                    f"{file}: inconsistent ({SETTINGS_KEY}: {names!r}); allowed: a config.json importjax "
+                    "wrote"
+                )
             return cls(path, config, "reproduction", None)
         try:
             spec = SweepSpec.from_json(config)
@@ -115,12 +107,11 @@ class RunDirectory:
         return read_curves(self.path / CURVES_FILE)
 
     def settings(self) -> list[RunDirectory]:
-        """A reproduction's settings begun so far, in the preset's order."""
-        from importjax.paper.presets import PRESETS
-        from importjax.paper.reproduction import slug
-
-        paths = [self.path / slug(s.name) for s in PRESETS[self.config["preset"]].settings]
-        return [RunDirectory.load(p) for p in paths if (p / CONFIG_FILE).is_file()]
+        """A reproduction's settings begun so far, in the order config.json lists them (a config.json
+        without the list: the subdirectories that hold a setting, by name)."""
+        names = self.config.get(SETTINGS_KEY) or sorted(p.name for p in self.path.iterdir() if p.is_dir())
+        runs = [RunDirectory.load(self.path / n) for n in names if (self.path / n / CONFIG_FILE).is_file()]
+        return [run for run in runs if run.kind == "setting"]
 
     def check_group(self) -> None:
         """Refuse to resume a run made with another process or device count (one line)."""
@@ -191,9 +182,14 @@ class RunDirectory:
         return {**self.config, **extended.to_json(), "extended_from": history}
 
 
+def _is_name(name: Any) -> bool:
+    """Whether `name` names a directory inside another one."""
+    return isinstance(name, str) and name not in ("", ".", "..") and "/" not in name
+
+
 def _sweep_options(config: dict[str, Any]) -> dict[str, Any]:
-    """A config without where it ran and its budget history (neither is an option of the sweep)."""
-    return {k: v for k, v in config.items() if k not in (*GROUP_KEYS, "extended_from")}
+    """A config without what it records of the run (where it ran, its budget history, its settings)."""
+    return {k: v for k, v in config.items() if k not in RECORD_KEYS}
 
 
 def apply_extension(directory: Path, new_config: dict[str, Any]) -> None:

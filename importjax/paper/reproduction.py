@@ -8,9 +8,10 @@ from pathlib import Path
 
 import jax
 
-from importjax.errors import SweepError
+from importjax.errors import RunDirectoryError, SweepError
 from importjax.io.directory import (
     CONFIG_FILE,
+    SETTINGS_KEY,
     RunDirectory,
     check_new,
     check_resumable,
@@ -37,6 +38,28 @@ def slug(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-." else "_" for c in name).strip("_")
 
 
+def valid_budget(budget: object) -> bool:
+    """quick, paper, or a positive number of env steps (as a string)."""
+    return isinstance(budget, str) and (
+        budget in ("quick", "paper") or (budget.isdigit() and int(budget) > 0)
+    )
+
+
+def _positive_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+
+
+# A reproduction directory's config.json: each field of `Reproduction`, checked when it is read.
+CONFIG_CHECKS = {
+    "preset": lambda v: isinstance(v, str) and v in PRESETS,
+    "budget": valid_budget,
+    "seeds": _positive_int,
+    "eval_episodes": _positive_int,
+    "eval_every": _positive_int,
+    "grid": lambda v: isinstance(v, dict) and all(isinstance(x, list) and x for x in v.values()),
+}
+
+
 @dataclasses.dataclass(frozen=True)
 class Reproduction:
     """What `importjax reproduce` was given: a reproduction directory's config.json."""
@@ -51,10 +74,9 @@ class Reproduction:
     def __post_init__(self):
         if self.preset not in PRESETS:
             raise SweepError(f"preset: got {self.preset!r}, allowed: {', '.join(PRESETS)}")
-        budget = self.budget
-        if budget not in ("quick", "paper") and not (budget.isdigit() and int(budget) > 0):
+        if not valid_budget(self.budget):
             raise SweepError(
-                f"--budget: got {budget!r}, allowed: quick, paper or a positive number of env steps"
+                f"--budget: got {self.budget!r}, allowed: quick, paper or a positive number of env steps"
             )
         if self.eval_every is not None:
             check_positive_int("--eval-every", self.eval_every)
@@ -64,7 +86,7 @@ class Reproduction:
             self, "eval_episodes", preset.eval_episodes if self.eval_episodes is None else self.eval_episodes
         )
         set_field(self, "eval_every", preset.eval_every if self.eval_every is None else self.eval_every)
-        set_field(self, "grid", preset.budget(budget)[1] if self.grid is None else self.grid)
+        set_field(self, "grid", preset.budget(self.budget)[1] if self.grid is None else self.grid)
 
     @property
     def table(self) -> Preset:
@@ -72,11 +94,19 @@ class Reproduction:
 
     @classmethod
     def of(cls, run: RunDirectory) -> Reproduction:
-        names = [f.name for f in dataclasses.fields(cls)]
-        return cls(**{k: run.config[k] for k in names})
+        """The reproduction a directory's config.json records, or one line naming the field it holds wrong."""
+        for key, ok in CONFIG_CHECKS.items():
+            if key not in run.config or not ok(run.config[key]):
+                raise RunDirectoryError(
+                    f"{run.path / CONFIG_FILE}: inconsistent ({key}: {run.config.get(key)!r}); allowed: a "
+                    "config.json importjax wrote"
+                )
+        return cls(**{key: run.config[key] for key in CONFIG_CHECKS})
 
     def config(self) -> dict:
-        return {"command": "reproduce", **dataclasses.asdict(self), **group_context()}
+        """Its config.json: what was given, where it runs, and its settings' directories in table order."""
+        settings = [slug(s.name) for s in self.table.settings]
+        return {"command": "reproduce", **dataclasses.asdict(self), SETTINGS_KEY: settings, **group_context()}
 
 
 def reproduce(
@@ -103,7 +133,7 @@ def reproduce(
     with new_directory(out, resume, f"importjax resume {out}"):
         if not resume and primary():
             write_json(out / CONFIG_FILE, config)
-        context = {k: v for k, v in config.items() if k not in group_context()}
+        context = {k: v for k, v in config.items() if k not in (*group_context(), SETTINGS_KEY)}
         for setting in preset.settings:
             if setting.name not in sweeps:
                 continue  # finished before an interruption
@@ -129,7 +159,7 @@ def render_reproduction(run: RunDirectory) -> str:
 
 def reproduction_table(run: RunDirectory) -> str:
     """A reproduction's table.md: its settings' summary.json files, beside the paper."""
-    preset = PRESETS[run.config["preset"]]
+    preset = Reproduction.of(run).table
     summaries, paper = {}, {}
     for setting in preset.settings:
         path = run.path / slug(setting.name) / SUMMARY_FILE
