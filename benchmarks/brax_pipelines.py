@@ -1,6 +1,6 @@
 """Random-action throughput of brax's own environments per physics pipeline (needs the brax extra).
 
-    python benchmarks/brax_pipelines.py [--envs 128] [--steps 50] halfcheetah:spring hopper:positional ...
+    python -m benchmarks.brax_pipelines [--envs 128] [--steps 50] halfcheetah:spring hopper:positional ...
 
 Each ENV:PIPELINE runs `--envs` copies of brax's `env.step`, vmapped inside one jitted `lax.scan` over
 `--steps` steps of uniform random actions. The first call (compile and one run) is timed apart from a
@@ -16,7 +16,8 @@ import time
 
 import jax
 from brax import envs
-from log import add_argument, append, command  # benchmarks/ is the script's directory
+
+from benchmarks.log import add_argument, append, command
 
 
 def build_rollout(env, num_envs: int, num_steps: int):

@@ -1,14 +1,12 @@
 """Compile time of each program of a paper preset, tracing (jax's lowering) apart from XLA's compile.
 
-    python benchmarks/compile_times.py --preset table1 [--methods ts] [--settings 2] [--belief mean]
-        [--evaluation off] [--threefry-lowering unrolled] [--xla-option NAME=VALUE ...]
+    python -m benchmarks.compile_times --preset table1 [--methods ts] [--settings 2] [--evaluation off]
+        [--xla-option NAME=VALUE ...]
 lowers and compiles each group's chunk program (the quick grid, 3 seeds, an evaluation every 10
 updates) as the sweep does, with the persistent cache off, and prints one JSON line per program: the
 times, and the size of the lowered program (StableHLO lines, while loops, threefry functions).
-`--belief mean` replaces TS's Beta sample by the Beta's mean, so the difference is the sampler's cost;
 `--evaluation off` replaces the evaluation by a constant, so the difference is the evaluation's cost.
-`--threefry-lowering unrolled` lowers the threefry hash as jax does off the CPU (straight-line rounds)
-instead of the CPU's rolled `while` loop: the same bits, fewer loops.
+Each program is timed through jax's public stages: `.lower()` (tracing), then `.compile()` (XLA).
 With `--log`, one row for the whole run (its programs summarised per method in `by_method`) is appended
 to benchmarks/results.jsonl.
 """
@@ -22,11 +20,10 @@ import time
 
 import jax
 import jax.numpy as jnp
-from log import add_argument, append, command  # benchmarks/ is the script's directory
-from xla_options import parse_compiler_option, with_compiler_options
 
 import importjax
-import importjax.networks.sampling as sampling
+from benchmarks.log import add_argument, append, command
+from benchmarks.xla_options import parse_compiler_option, with_compiler_options
 from importjax.paper.presets import PRESETS
 from importjax.sweeps.backend import ExecutionPolicy, configure_cpu_runtime
 from importjax.sweeps.spec import FIELD_DOMAINS
@@ -39,24 +36,14 @@ def main() -> None:
     parser.add_argument("--preset", choices=["table1", "table2", "table3", "table4"], default="table1")
     parser.add_argument("--methods", nargs="+", help="default: the preset's learning methods")
     parser.add_argument("--settings", type=int, help="only the first N settings")
-    parser.add_argument("--belief", choices=["sampled", "mean"], default="sampled")
     parser.add_argument("--evaluation", choices=["on", "off"], default="on")
-    parser.add_argument("--threefry-lowering", choices=["rolled", "unrolled"], default="rolled")
     parser.add_argument(
         "--xla-option", type=parse_compiler_option, action="append", default=[], help="xla_NAME=VALUE"
     )
     add_argument(parser)
     args = parser.parse_args()
-    if args.belief == "mean":  # not a sampler: the Beta's mean in its place, to measure the sampler's cost
-        sampling.Beta._sample_n = lambda self, key, n: jnp.broadcast_to(self.mean(), (n, *self.batch_shape))
     if args.evaluation == "off":  # a constant in its place, to measure the evaluation's share
         Trainer.evaluate = lambda self, params, hparams, key: (jnp.zeros(()), jnp.zeros(()))
-    if args.threefry_lowering == "unrolled":  # jax's lowering for other platforms, registered for the CPU
-        from jax._src.interpreters import mlir
-        from jax._src.random import threefry2x32
-
-        rule = threefry2x32._threefry2x32_lowering_rule
-        mlir.register_lowering(threefry2x32.threefry2x32_p, rule, platform="cpu", inline=False)
     jax.config.update("jax_enable_compilation_cache", False)
     preset = PRESETS[args.preset]
     methods = args.methods or [m for m in preset.methods if importjax.METHODS[m].learns]
@@ -87,9 +74,7 @@ def main() -> None:
                 "preset": args.preset,
                 "setting": setting.options,
                 "method": name,
-                "belief": args.belief,
                 "evaluation": args.evaluation,
-                "threefry_lowering": args.threefry_lowering,
                 "runs": run.num_runs,
                 "lower_s": round(traced - started, 2),
                 "compile_s": round(compiled - traced, 2),

@@ -1,6 +1,6 @@
 """Random-policy throughput of the envs_jax families, next to gymnax's own CartPole-v1.
 
-    python benchmarks/envs.py [--envs 4096] [--steps 1000] [--repeats 3]
+    python -m benchmarks.envs [--envs 4096] [--steps 1000] [--repeats 3]
 
 Each environment runs `--envs` copies vmapped inside one jitted `lax.scan` over `--steps` steps, with
 gymnax's auto-resetting `env.step`. Compile time is measured apart from run time (best of `--repeats`,
@@ -20,9 +20,9 @@ import time
 import gymnax
 import jax
 import jax.numpy as jnp
-from log import add_argument, append, command  # benchmarks/ is the script's directory
 
 import envs_jax
+from benchmarks.log import add_argument, append, command
 
 
 def build_rollout(env, params, num_envs: int, num_steps: int):

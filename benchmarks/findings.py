@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from render import cite, rate
+from benchmarks.formats import cite, rate
 
 
 def latest(rows: list[dict], benchmark: str, **match) -> dict:

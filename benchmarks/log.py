@@ -1,6 +1,6 @@
 """Append a benchmark's measurement to benchmarks/results.jsonl, the log BENCHMARKS.md is rendered from.
 
-    from log import add_argument, append   # benchmarks/ is the script's directory
+    from benchmarks.log import add_argument, append
     add_argument(parser)                    # adds --log [PATH]
     append("throughput.py", command(), path=args.log, env_steps_per_s=...)
 
@@ -36,8 +36,8 @@ def add_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def command() -> str:
-    """The command line that ran this script, as it would be retyped from the repository root (--log left
-    out: it does not change what is measured)."""
+    """The command line that ran this benchmark, as it would be retyped from the repository root
+    (`python -m benchmarks.NAME ...`; --log left out: it does not change what is measured)."""
     argv, skip = [], False
     for i, arg in enumerate(sys.argv[1:]):
         if skip:
@@ -50,8 +50,8 @@ def command() -> str:
         if not arg.startswith("--log="):
             argv.append(arg)
     script = Path(sys.argv[0]).resolve()
-    name = f"benchmarks/{script.name}" if script.parent == HERE else sys.argv[0]
-    return shlex.join(["python", name, *argv])
+    name = ["-m", f"benchmarks.{script.stem}"] if script.parent == HERE else [sys.argv[0]]
+    return shlex.join(["python", *name, *argv])
 
 
 def cpu() -> dict:

@@ -1,6 +1,6 @@
 """Memory of one full paper grid on one bandit setting: every method, the paper's Table 5 grid, 3 seeds.
 
-    python benchmarks/memory.py [--num-arms 10] [--run]
+    python -m benchmarks.memory [--num-arms 10] [--run]
 
 For every (method, shape) group, XLA's memory analysis of its compiled chunk (arguments, outputs and
 temporaries); with --run, also one chunk of every group, and the process's peak resident memory.
@@ -15,9 +15,9 @@ import resource
 import time
 
 import jax
-from log import add_argument, append, command  # benchmarks/ is the script's directory
 
 import importjax
+from benchmarks.log import add_argument, append, command
 from importjax.paper.presets import PAPER_GRID, PRESETS
 from importjax.sweeps.backend import configure_cpu_runtime
 

@@ -1,7 +1,7 @@
 """Write BENCHMARKS.md from benchmarks/results.jsonl.
 
-python benchmarks/render.py           # rewrites BENCHMARKS.md
-python benchmarks/render.py --check   # exit status 1 if BENCHMARKS.md differs from what it would write
+python -m benchmarks.render           # rewrites BENCHMARKS.md
+python -m benchmarks.render --check   # exit status 1 if BENCHMARKS.md differs from what it would write
 """
 
 from __future__ import annotations
@@ -10,6 +10,9 @@ import argparse
 import json
 import sys
 from pathlib import Path
+
+from benchmarks.findings import FINDINGS
+from benchmarks.formats import cite, rate
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results.jsonl"
@@ -22,33 +25,10 @@ def load(path: Path = RESULTS) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
-def machine(row: dict) -> str:
-    """The CPU model as /proc/cpuinfo names it, /FAMILY where the CPU family was recorded, ? where not."""
-    name = row.get("cpu") or "?"
-    return name + (f"/{row['cpu_family']}" if "cpu_family" in row else "")
-
-
-def cite(row: dict) -> str:
-    return f"{machine(row)}, {row['date']}, `{row['commit']}`"
-
-
-def rate(value) -> str:
-    """A rate to three significant figures, in k or M; a [low, high] pair as a range."""
-    if isinstance(value, list):
-        return "–".join(rate(v) for v in value)
-    if value is None:
-        return ""
-    for scale, unit in ((1e6, " M"), (1e3, " k")):
-        if value >= scale:
-            number = value / scale
-            digits = 2 if number < 10 else 1 if number < 100 else 0
-            return f"{number:.{digits}f}{unit}"
-    return f"{value:g}"
-
-
 def args(row: dict) -> str:
-    words = row["command"].split()
+    words, module = row["command"].split(), row["benchmark"].removesuffix(".py")
     start = 2 if words[:2] == ["python", f"benchmarks/{row['benchmark']}"] else 0
+    start = 3 if words[:3] == ["python", "-m", f"benchmarks.{module}"] else start
     return "`" + " ".join(words[start:]) + "`" if words[start:] else "(defaults)"
 
 
@@ -90,13 +70,13 @@ def throughput(rows: list[dict]) -> list[str]:
     return [
         "## Training throughput: `throughput.py`",
         "",
-        "`python benchmarks/throughput.py --scenario paper-table1 --chunks 2` runs Table 1's learners at the "
+        "`python -m benchmarks.throughput --scenario paper-table1 --chunks 2` runs Table 1's learners at the "
         "paper's protocol as `importjax reproduce table1` does (M = 4, 3 seeds, evaluation every 10 updates, "
         "cold cache) and times 2 chunks per setting after a compiling one: env steps/s over the wall time, "
         "per method over its groups' own time.",
         "",
         *table(header, lines),
-        "`python benchmarks/throughput.py --scenario NAME` times one group's IMPORT(β>0) training step "
+        "`python -m benchmarks.throughput --scenario NAME` times one group's IMPORT(β>0) training step "
         "(rollouts, losses, Adam, evaluation); probe: a lean GRU trainer outside this repository, run "
         "beside it.",
         "",
@@ -118,7 +98,7 @@ def compile_times(rows: list[dict]) -> list[str]:
     return [
         "## Compile time per program: `compile_times.py`",
         "",
-        "`python benchmarks/compile_times.py --preset table1` lowers and compiles each chunk program of a "
+        "`python -m benchmarks.compile_times --preset table1` lowers and compiles each chunk program of a "
         "paper preset as the sweep does, one at a time, no persistent cache (seconds):",
         "",
         *table([*WHERE, "arguments", "programs", "slowest", "others ≤"], lines),
@@ -129,7 +109,7 @@ def scaling(rows: list[dict]) -> list[str]:
     out = [
         "## Vmapped runs: `scaling.py`",
         "",
-        "`python benchmarks/scaling.py` times the bandit IMPORT(β>0) step per episodes per update (16, 256) "
+        "`python -m benchmarks.scaling` times the bandit IMPORT(β>0) step per episodes per update (16, 256) "
         "and vmapped runs: env steps/s of all runs, and time per run-update against one run (×).",
         "",
     ]
@@ -164,7 +144,7 @@ def memory(rows: list[dict]) -> list[str]:
     return [
         "## Memory of a paper grid: `memory.py`",
         "",
-        "`python benchmarks/memory.py` plans Table 1's K = 10, μ_max = 0.9 setting, every method, the "
+        "`python -m benchmarks.memory` plans Table 1's K = 10, μ_max = 0.9 setting, every method, the "
         "paper's grid, 3 seeds, and reads XLA's memory analysis of each chunk (GiB; bound: train states "
         "plus the largest chunk).",
         "",
@@ -191,11 +171,11 @@ def envs(rows: list[dict]) -> list[str]:
     return [
         "## Environments: `envs.py`, `brax_pipelines.py`",
         "",
-        "`python benchmarks/envs.py` steps each family's vmapped envs in one jitted scan, random actions, "
+        "`python -m benchmarks.envs` steps each family's vmapped envs in one jitted scan, random actions, "
         "beside gymnax's CartPole-v1.",
         "",
         *table([*WHERE, "envs × steps", "env", "steps/s", "compile s"], lines),
-        "`python benchmarks/brax_pipelines.py ENV:PIPELINE ...` steps brax's own environments alike.",
+        "`python -m benchmarks.brax_pipelines ENV:PIPELINE ...` steps brax's own environments alike.",
         "",
         *table([*WHERE, "env, pipeline", "envs", "steps/s", "first call s"], brax),
     ]
@@ -218,7 +198,7 @@ def sweeps(rows: list[dict]) -> list[str]:
     return [
         "## Sweeps, quickstart, tests",
         "",
-        "`python benchmarks/sweep_chunks.py` times `Sweep` itself on one group, after its first chunk.",
+        "`python -m benchmarks.sweep_chunks` times `Sweep` itself on one group, after its first chunk.",
         "",
         *table([*WHERE, "arguments", "env steps/s", "first chunk s"], chunks),
         "The quickstart, `importjax sweep --out runs/quickstart`, on a clean clone (seconds):",
@@ -236,8 +216,6 @@ def tests_count(rows: list[dict]) -> str:
 
 
 def findings(rows: list[dict]) -> list[str]:
-    from findings import FINDINGS  # benchmarks/ is the script's directory
-
     return ["## Findings", "", *(f"- {finding(rows)}" for finding in FINDINGS), ""]
 
 
@@ -248,7 +226,7 @@ def render(rows: list[dict]) -> str:
     lines = [
         "# Benchmarks",
         "",
-        "Written by `python benchmarks/render.py` from `benchmarks/results.jsonl`; `--log` on a benchmark's "
+        "Written by `python -m benchmarks.render` from `benchmarks/results.jsonl`; `--log` on a benchmark's "
         "command appends its row. All rows: 2-core CPUs, named as /proc/cpuinfo does (/family where "
         "recorded, ? where not); †: cores shared with other work; compare rows of one date and machine.",
         "",
@@ -265,7 +243,7 @@ def main() -> None:
     text = render(load())
     if options.check:
         if not DOC.exists() or DOC.read_text() != text:
-            print("BENCHMARKS.md differs from benchmarks/results.jsonl; run python benchmarks/render.py")
+            print("BENCHMARKS.md differs from benchmarks/results.jsonl; run python -m benchmarks.render")
             sys.exit(1)
         return
     DOC.write_text(text)

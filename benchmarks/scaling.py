@@ -1,6 +1,6 @@
 """Scaling of the training step with the number of vmapped runs, at a small and a large envs-per-update.
 
-    python benchmarks/scaling.py [--env-steps 1e6] [--runs 1 2 4 ...] [--envs 16 256] [--log]
+    python -m benchmarks.scaling [--env-steps 1e6] [--runs 1 2 4 ...] [--envs 16 256] [--log]
 prints one JSON line per (envs per update, runs): `throughput.py`'s figures and the time per run-update.
 Per-run time should stay flat while the cores have slack, then grow linearly once they are saturated.
 With `--log`, one row (every point in `points`) is appended to benchmarks/results.jsonl.
@@ -12,9 +12,9 @@ import argparse
 import json
 
 import jax
-from log import add_argument, append, command  # benchmarks/ is the script's directory
 from throughput import measure
 
+from benchmarks.log import add_argument, append, command
 from importjax.sweeps.backend import ExecutionPolicy, configure_cpu_runtime
 
 POINT_FIELDS = (

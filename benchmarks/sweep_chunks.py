@@ -1,6 +1,6 @@
 """Env steps per second of `Sweep` itself, as `importjax sweep` runs it: its chunks timed after the first.
 
-    python benchmarks/sweep_chunks.py --env maze3d --env-option scenario=A --method import --seeds 3
+    python -m benchmarks.sweep_chunks --env maze3d --env-option scenario=A --method import --seeds 3
         [--episodes-per-update 4] [--eval-every 10] [--eval-episodes 100] [--chunks 2]
 
 One group (one method, one configuration, `--seeds` vmapped runs) under the backend's execution policy.
@@ -14,8 +14,7 @@ import argparse
 import json
 import time
 
-from log import add_argument, append, command  # benchmarks/ is the script's directory
-
+from benchmarks.log import add_argument, append, command
 from importjax.cli.flags import parse_options
 from importjax.sweeps.backend import configure_cpu_runtime
 from importjax.sweeps.spec import SweepSpec

@@ -1,12 +1,12 @@
 """Training throughput of the full training step (rollouts, losses, Adam, evaluation), compile apart.
 
-    python benchmarks/throughput.py --scenario bandit --envs 256 --runs 4 --updates 40
+    python -m benchmarks.throughput --scenario bandit --envs 256 --runs 4 --updates 40
 prints one JSON line per scenario: env_steps_per_s (compile excluded), compile_s, run_s, peak memory.
 BENCHMARKS.md compares it with a lean reference probe run back to back on the same machine.
 `--optimization-level N` compiles at XLA's `xla_backend_optimization_level` N instead of the execution
 policy's (2 on the CPU; XLA's default is 3); `--xla-option NAME=VALUE` (repeatable) sets any other.
 
-    python benchmarks/throughput.py --scenario paper-table1 [--eval-every 10] [--chunks 3]
+    python -m benchmarks.throughput --scenario paper-table1 [--eval-every 10] [--chunks 3]
 runs a paper table at the paper's protocol as `importjax reproduce TABLE` does (its settings one after
 another, the quick grid: M = 4, one configuration, 3 seeds, every learning method, a fresh persistent
 compilation cache): one JSON line per method, per setting and for the whole, env steps/s compile excluded.
@@ -25,10 +25,10 @@ import time
 
 import jax
 import jax.numpy as jnp
-from log import add_argument, append, command  # benchmarks/ is the script's directory
-from xla_options import parse_compiler_option, with_compiler_options
 
 import importjax
+from benchmarks.log import add_argument, append, command
+from benchmarks.xla_options import parse_compiler_option, with_compiler_options
 from importjax.paper.presets import PRESETS
 from importjax.sweeps.backend import ExecutionPolicy, configure_cpu_runtime
 from importjax.sweeps.execution import init_runs

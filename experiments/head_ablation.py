@@ -1,10 +1,10 @@
 """An ablation of IMPORT: the shared policy head φ trained by π_μ alone (term A stops at φ).
 
-    python experiments/head_ablation.py sweep --methods import-head-from-informed [SWEEP OPTIONS]
-    python experiments/head_ablation.py experiments/maze_outcomes.py RUN_DIR
+    python -m experiments.head_ablation sweep --methods import-head-from-informed [SWEEP OPTIONS]
+    python -m experiments.head_ablation experiments.maze_outcomes RUN_DIR
 
 Registers the method `import-head-from-informed`, then runs importjax's CLI with the arguments given
-(`sweep`, `resume`, `report`), or, where the first argument is a script, that script. The method is
+(`sweep`, `resume`, `report`), or, where the first argument is a module, that module. The method is
 IMPORT, except that π_H reads φ through a stop-gradient: term A trains the GRU and f_H but not φ, so φ
 learns from π_μ's episodes only, as the oracle's does. It measures how much sharing φ with π_H slows
 π_μ (REPRODUCTION.md, "IMPORT's π_μ learns slower than the oracle").
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import runpy
 import sys
-from pathlib import Path
 
 import jax
 
@@ -37,9 +36,8 @@ class ImportHeadFromInformed(Import):
 METHODS[ImportHeadFromInformed.name] = ImportHeadFromInformed
 
 if __name__ == "__main__":
-    if len(sys.argv) > 1 and sys.argv[1].endswith(".py"):
+    if len(sys.argv) > 1 and sys.argv[1].startswith("experiments."):
         sys.argv = sys.argv[1:]
-        sys.path.insert(0, str(Path(sys.argv[0]).resolve().parent))
-        runpy.run_path(sys.argv[0], run_name="__main__")
+        runpy.run_module(sys.argv[0], run_name="__main__", alter_sys=True)
     else:
         main()

@@ -1,7 +1,7 @@
 """The README's Maze3d frames: the start view of scenarios A and B, at 128 × 96 and at the training
 default 32 × 24.
 
-    python experiments/maze3d_frames.py   # writes docs/maze3d-{A,B}{,-32x24}.png
+    python -m experiments.maze3d_frames   # writes docs/maze3d-{A,B}{,-32x24}.png
 """
 
 from pathlib import Path

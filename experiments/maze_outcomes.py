@@ -1,6 +1,6 @@
 """How maze episodes end, per method: right goal, wrong goal, or time out, and how often the sign is seen.
 
-    python experiments/maze_outcomes.py RUN_DIR [--episodes 1000] [--policy informed] [--per-seed]
+    python -m experiments.maze_outcomes RUN_DIR [--episodes 1000] [--policy informed] [--per-seed]
 
 RUN_DIR is a maze2d/maze3d run directory (a `sweep`, or one setting of a `reproduce`), finished or not:
 the latest checkpoint is read and each run's best-validation parameters act on test episodes with the

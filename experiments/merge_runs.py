@@ -1,5 +1,5 @@
 """One table and one figure for methods trained in separate runs of one env:
-`python experiments/merge_runs.py OUT DIR...` writes OUT/table.md, OUT/curves.png and OUT/sources.md,
+`python -m experiments.merge_runs OUT DIR...` writes OUT/table.md, OUT/curves.png and OUT/sources.md,
 and the merged OUT/summary.json and OUT/curves.npz.
 
 Each DIR is a finished run directory (summary.json, curves.npz) of the same env and options; each

@@ -1,7 +1,7 @@
 """Each seed of a method's selected configuration, metric by metric, at a few budgets: for telling a seed
 that never takes off from one that does, and why (its entropy, its informed policy's return).
 
-    python experiments/per_seed.py RUN_DIR [--method import] [--metrics test_return entropy ...]
+    python -m experiments.per_seed RUN_DIR [--method import] [--metrics test_return entropy ...]
         [--at 1000000 3000000 6000000]
 
 RUN_DIR is a finished run directory (summary.json, curves.npz). Each cell is the metric's curve,

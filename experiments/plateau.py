@@ -3,7 +3,7 @@ are and averaged over seeds, at a few budgets; the env steps at which it first r
 its rise from the first evaluation to its best; and its rise over the run's last fifth (near 0 once it
 has stopped improving).
 
-    python experiments/plateau.py RUN_DIR [--method informed] [--at 1000000 3000000 10000000]
+    python -m experiments.plateau RUN_DIR [--method informed] [--at 1000000 3000000 10000000]
 
 RUN_DIR holds a curves.npz (a finished run's directory, or the partial/ that `importjax report` writes
 for one still training). Only the keys that differ between configurations

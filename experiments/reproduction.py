@@ -2,9 +2,9 @@
 (summary.json, table.md, config.json), the paper's values in `importjax.paper.presets` and the facts of
 `experiments/reproduction.toml`. No curves are read, so it runs in seconds and writes the same bytes.
 
-    python experiments/reproduction.py                # writes REPRODUCTION.md
-    python experiments/reproduction.py --dirs         # writes experiments/results/*/README.md
-    python experiments/reproduction.py [--dirs] --check   # exit 1 where a file differs
+    python -m experiments.reproduction                # writes REPRODUCTION.md
+    python -m experiments.reproduction --dirs         # writes experiments/results/*/README.md
+    python -m experiments.reproduction [--dirs] --check   # exit 1 where a file differs
 """
 
 from __future__ import annotations
@@ -17,9 +17,7 @@ import re
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # the two modules beside this script
-
-from reproduction_data import (  # noqa: E402
+from experiments.reproduction_data import (
     BEST,
     FACTS,
     KEYS,
@@ -33,10 +31,9 @@ from reproduction_data import (  # noqa: E402
     claims,
     summary,
 )
-from reproduction_dirs import readme, table  # noqa: E402
-
-from importjax.paper.presets import PRESETS  # noqa: E402
-from importjax.systems.config import HParams, Shape  # noqa: E402
+from experiments.reproduction_dirs import readme, table
+from importjax.paper.presets import PRESETS
+from importjax.systems.config import HParams, Shape
 
 SHARED = {"episodes_per_update": [4]}  # every paper-table run's: named once, in the column's header
 DEFAULTS = {
@@ -178,8 +175,9 @@ def trained(directory: str) -> list[dict]:
     path = RESULTS / directory / "config.json"
     if path.exists():
         return [json.loads(path.read_text())]
-    command = FACTS["runs"][directory]["command"]
-    return [json.loads((ROOT / d / "config.json").read_text()) for d in command.split()[3:-1]]
+    words = FACTS["runs"][directory]["command"].split()
+    _, *pooled = [word for word in words if word.startswith("experiments/")]  # the first: the pool itself
+    return [json.loads((ROOT / d / "config.json").read_text()) for d in pooled]
 
 
 def grid_text(configs: list[dict]) -> str:
@@ -271,7 +269,7 @@ def reproduction() -> str:
     out = [
         "# Reproduction of the paper's experiments",
         "",
-        "Written by `python experiments/reproduction.py` from the committed `summary.json`, `table.md` and "
+        "Written by `python -m experiments.reproduction` from the committed `summary.json`, `table.md` and "
         "`config.json` files under `experiments/results/` and the paper's values in "
         "`importjax/paper/presets.py`; "
         "`--check` tells whether this file is current. Each results directory's `README.md` gives its "

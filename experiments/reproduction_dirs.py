@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import json
 
-from reproduction_data import FACTS, RESULTS
-
+from experiments.reproduction_data import FACTS, RESULTS
 from importjax.sweeps.spec import SPEC_DEFAULTS
 
 

@@ -4,7 +4,7 @@ K in {5, 10, 20} x mu_max in {0.9, 0.5}, mu_min = 0.1, rho = 0.05, T = 100, 3 se
 baselines do not learn, so total_env_steps=1 gives a single evaluation (100 validation and 100 test
 tasks per seed); the configuration with the best mean validation return is reported on test tasks.
 
-    python experiments/ucb_table.py            # writes experiments/results/ucb_table.md
+    python -m experiments.ucb_table            # writes experiments/results/ucb_table.md
 """
 
 from __future__ import annotations

@@ -54,7 +54,7 @@ def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys
     )
     for extra, name, labels in cases:
         monkeypatch.setattr(sys, "argv", ["maze_outcomes.py", str(out), "--episodes", "50", *extra])
-        runpy.run_path("experiments/maze_outcomes.py", run_name="__main__")
+        runpy.run_module("experiments.maze_outcomes", run_name="__main__")
         lines = (out / name).read_text().splitlines()
         assert [line.split(" | ")[0] for line in lines[2:]] == labels
         for line in lines[2:]:
@@ -67,7 +67,7 @@ def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys
 def test_every_committed_result_renders_its_committed_table(monkeypatch):
     """What `importjax report` renders from each committed run directory, read in place, is its table.md."""
     monkeypatch.setitem(METHODS, "import-head-from-informed", None)  # removed again after the test
-    runpy.run_path("experiments/head_ablation.py")  # registers the ablation some committed runs trained
+    runpy.run_module("experiments.head_ablation")  # registers the ablation some committed runs trained
     rendered = 0
     for config in sorted(Path("experiments/results").rglob("config.json")):
         run = RunDirectory.load(config.parent)
@@ -85,12 +85,12 @@ def test_every_committed_result_renders_its_committed_table(monkeypatch):
 
 def test_reproduction_md_is_what_its_script_writes():
     done = subprocess.run(
-        [sys.executable, "experiments/reproduction.py", "--check"], capture_output=True, text=True
+        [sys.executable, "-m", "experiments.reproduction", "--check"], capture_output=True, text=True
     )
     assert done.returncode == 0, done.stdout + done.stderr
 
 
-SCRIPT_TABLES = [("per-seed", "per_seed.py", slice(2, None)), ("plateau", "plateau.py", slice(1, -3))]
+SCRIPT_TABLES = [("per-seed", "per_seed", slice(2, None)), ("plateau", "plateau", slice(1, -3))]
 
 
 @pytest.mark.parametrize(("prefix", "script", "budgets_at"), SCRIPT_TABLES)
@@ -108,7 +108,7 @@ def test_committed_tables_of_the_scripts_are_what_they_write(
         header = table.read_text().splitlines()[2].strip("| ").split(" | ")
         budgets = [cell.replace(",", "") for cell in header[budgets_at]]
         monkeypatch.setattr(sys, "argv", [script, str(out), "--method", method, "--at", *budgets])
-        runpy.run_path(f"experiments/{script}", run_name="__main__")
+        runpy.run_module(f"experiments.{script}", run_name="__main__")
         assert (out / table.name).read_text() == table.read_text() == capsys.readouterr().out
 
 
@@ -123,7 +123,7 @@ def test_plateau_finds_where_a_curve_stops_rising(tmp_path, monkeypatch, capsys)
     )  # fmt: skip
     write_curves(tmp_path / "curves.npz", {"informed": result})
     monkeypatch.setattr(sys, "argv", ["plateau.py", str(tmp_path), "--at", "200000", "1000000"])
-    runpy.run_path("experiments/plateau.py", run_name="__main__")
+    runpy.run_module("experiments.plateau", run_name="__main__")
     rows = [line.split(" | ") for line in capsys.readouterr().out.splitlines()[4:]]
     assert rows[0][0] == "| lr=0.001" and rows[1][0] == "| lr=0.003"  # only the key that differs
     assert [float(c) for c in rows[0][1:3]] == pytest.approx([-201.0, -100.0], abs=1.5)  # smoothed
@@ -137,7 +137,7 @@ def test_merge_runs_puts_each_method_of_separate_runs_in_one_table(tmp_path, mon
     import_ = "experiments/results/maze3d-a-import-3e6"
     out = tmp_path / "merged"
     monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(out), oracle, import_])
-    runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+    runpy.run_module("experiments.merge_runs", run_name="__main__")
     table = (out / "table.md").read_text().splitlines()
     rows = {line.split(" | ")[0]: line for line in table[2:]}
     for directory, label in ((oracle, "| Informed (oracle)"), (import_, "| IMPORT(β>0)")):
@@ -146,7 +146,7 @@ def test_merge_runs_puts_each_method_of_separate_runs_in_one_table(tmp_path, mon
     assert f"`{import_}` | 3,000,000" in (out / "sources.md").read_text()
     monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(tmp_path / "twice"), import_, import_])
     with pytest.raises(SystemExit, match="'import' is in two directories"):
-        runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+        runpy.run_module("experiments.merge_runs", run_name="__main__")
 
 
 def test_merge_runs_until_a_common_budget_selects_as_the_shorter_run_did(tmp_path, monkeypatch, capsys):
@@ -157,7 +157,7 @@ def test_merge_runs_until_a_common_budget_selects_as_the_shorter_run_did(tmp_pat
     )
     out = tmp_path / "at-3e6"
     monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(out), longer, "--until", "3000000"])
-    runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+    runpy.run_module("experiments.merge_runs", run_name="__main__")
     title, *table = (out / "table.md").read_text().splitlines()
     assert table[1:] == Path(shorter, "table.md").read_text().splitlines()[2:]
     assert title.endswith("at 3,000,000 env steps per run |")
@@ -171,13 +171,13 @@ def test_merge_runs_until_a_common_budget_selects_as_the_shorter_run_did(tmp_pat
         sys, "argv", ["merge_runs.py", str(tmp_path / "beyond"), longer, "--until", "7000000"]
     )
     with pytest.raises(SystemExit, match="seed 0 .* has not reached --until 7,000,000 env steps"):
-        runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+        runpy.run_module("experiments.merge_runs", run_name="__main__")
 
 
 def test_head_ablation_stops_term_a_at_the_policy_head(monkeypatch):
     with monkeypatch.context():  # the registration is undone after the test
         monkeypatch.setattr("importjax.systems.methods.METHODS", dict(METHODS))
-        cls = runpy.run_path("experiments/head_ablation.py")["ImportHeadFromInformed"]
+        cls = runpy.run_module("experiments.head_ablation")["ImportHeadFromInformed"]
     shape = Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4, informed_fraction=0.5)
     problem = make_problem("maze2d", {"max_steps_in_episode": 10})
     norms = {}
@@ -210,7 +210,7 @@ def test_merge_runs_pool_selects_over_the_configurations_of_both_runs(order, tmp
     runs = [Path("experiments/results/table1-4e7/K_10__mu_max_0.9"), Path(POOLED_LR_RUN)][::order]
     out = tmp_path / "pooled"
     monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(out), *map(str, runs), "--pool"])
-    runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+    runpy.run_module("experiments.merge_runs", run_name="__main__")
     capsys.readouterr()
     merged = json.loads((out / "summary.json").read_text())["methods"]
     parts = [json.loads((run / "summary.json").read_text())["methods"] for run in runs]
@@ -226,9 +226,11 @@ def test_merge_runs_pool_selects_over_the_configurations_of_both_runs(order, tmp
         sys, "argv", ["merge_runs.py", str(tmp_path / "twice"), POOLED_LR_RUN, POOLED_LR_RUN, "--pool"]
     )
     with pytest.raises(SystemExit, match="'rnn' configuration .* is in two directories"):
-        runpy.run_path("experiments/merge_runs.py", run_name="__main__")
+        runpy.run_module("experiments.merge_runs", run_name="__main__")
 
 
 def test_benchmarks_md_is_what_its_script_writes_from_the_log():
-    done = subprocess.run([sys.executable, "benchmarks/render.py", "--check"], capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, "-m", "benchmarks.render", "--check"], capture_output=True, text=True
+    )
     assert done.returncode == 0, done.stdout + done.stderr

@@ -1,10 +1,10 @@
-"""The import graph of importjax and envs_jax: no arrow from a lower layer to a higher one, no circle."""
+"""The repository's import graph: no arrow from a lower layer to a higher one, no circle of modules."""
 
 import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("envs_jax", "importjax")
+PACKAGES = ("envs_jax", "importjax", "experiments", "benchmarks")
 # docs/architecture.md, lowest first: a module imports from its own layer and those below it only.
 LAYERS = (
     ("envs_jax",),
@@ -17,6 +17,7 @@ LAYERS = (
     ("importjax.io",),
     ("importjax.paper",),
     ("importjax.cli", "importjax.__main__"),
+    ("experiments", "benchmarks"),  # scripts over the library, run as `python -m experiments.NAME`
 )
 
 

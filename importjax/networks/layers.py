@@ -23,7 +23,7 @@ def conv_as_patches(
 
     Inside a `lax.scan` (a chunk scans its updates), XLA's CPU backend runs the gradient of a
     convolution about 40× slower than at the top level (jax-ml/jax#12868); slices, a concatenation and
-    a dot have no such cliff (`benchmarks/conv_in_scan.py`). The same sums in another order: equal to
+    a dot have no such cliff (BENCHMARKS.md's findings). The same sums in another order: equal to
     float tolerance.
     """
     undilated = all(d == 1 for d in (*(lhs_dilation or ()), *(rhs_dilation or ())))

@@ -25,7 +25,7 @@ from importjax.networks.beliefs import belief_distribution
 from importjax.networks.layers import conv_as_patches
 
 # How a convolution is computed: XLA's own op, or `conv_as_patches` (the CPU backend's choice inside a
-# scan, see `sweeps.execution.ExecutionPolicy`). The same function of the parameters either way.
+# scan, see `sweeps.backend.ExecutionPolicy`). The same function of the parameters either way.
 CONVOLUTIONS = {"xla": jax.lax.conv_general_dilated, "patches": conv_as_patches}
 
 Params = dict[str, Any]
