@@ -3,7 +3,7 @@
 `experiments/reproduction.toml`. No curves are read, so it runs in seconds and writes the same bytes.
 
     python -m experiments.reproduction                # writes REPRODUCTION.md
-    python -m experiments.reproduction --dirs         # writes experiments/results/*/README.md
+    python -m experiments.reproduction --dirs         # writes experiments/results/*/*/README.md
     python -m experiments.reproduction [--dirs] --check   # exit 1 where a file differs
 """
 
@@ -87,7 +87,7 @@ def paper_section() -> tuple[list[str], list[tuple[str, float, str]]]:
                 rows.append([setting.name, LABELS[method], fmt(paper), fmt(ours), f"{r:.2f}", verdict])
         out += table(["setting", "method", "paper", "ours", "ours/paper", "verdict"], rows)
         out += [
-            f"Ours from `experiments/results/{directories[0].split('/')[0]}`"
+            f"Ours from `experiments/results/{'/'.join(directories[0].split('/')[:2])}`"
             + ("" if name != "table1" else " (and the other five `table1-k*-mu*-pooled-4e7`)")
             + f", {steps(directories[0])} env steps per run, 3 seeds.",
             "",
@@ -235,11 +235,11 @@ def budgets_section() -> list[str]:
         "",
     ]
     budget = [
-        ("quick", "table1-quick/{s}"),
-        ("4·10⁶", "table1-4e6/{s}"),
-        ("10⁷, 2 × 2 grid", "table1-k{k}-mu{mu}-1e7"),
-        ("4·10⁷, η 3·10⁻³", "table1-4e7/{s}"),
-        ("4·10⁷, η selected", "table1-k{k}-mu{mu}-pooled-4e7"),
+        ("quick", "studies/table1-quick/{s}"),
+        ("4·10⁶", "studies/table1-4e6/{s}"),
+        ("10⁷, 2 × 2 grid", "studies/table1-k{k}-mu{mu}-1e7"),
+        ("4·10⁷, η 3·10⁻³", "selection/table1-4e7/{s}"),
+        ("4·10⁷, η selected", "paper/table1-k{k}-mu{mu}-pooled-4e7"),
     ]
     rows = []
     for setting in PRESETS["table1"].settings:
@@ -249,7 +249,7 @@ def budgets_section() -> list[str]:
             [setting.name, fmt(setting.paper["import"])]
             + [fmt(cell(p.format(s=s, k=k, mu=mu), "import")) for _, p in budget]
         )
-    out += ["IMPORT(β>0) on Table 1 by budget (`experiments/results/table1-*`):", ""]
+    out += ["IMPORT(β>0) on Table 1 by budget (`experiments/results/*/table1-*`):", ""]
     return out + table(["setting", "paper"] + [b for b, _ in budget], rows)
 
 
@@ -320,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             path.write_text(text)
     for path in stale:
-        print(f"{path} differs from what experiments/reproduction.py writes", file=sys.stderr)
+        print(f"{path} differs from what python -m experiments.reproduction writes", file=sys.stderr)
     return 1 if stale else 0
 
 

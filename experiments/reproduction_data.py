@@ -23,18 +23,18 @@ LABELS = {
     "import-head-from-informed": "IMPORT, φ from π_μ only",
 }
 # The paper's tables: per setting of the preset, the results directory of the largest budget run.
-T1 = {(k, mu): f"table1-k{k}-mu{mu}-pooled-4e7" for mu in (0.9, 0.5) for k in (5, 10, 20)}
-T2 = {rho: f"table2-1e7/rho_{rho}" for rho in (0.0, 0.05, 0.1)}
-T3 = {rho: f"table3-6e6/rho_{rho}" for rho in (0.01, 0.05)}
-T4 = {(r, rho): f"table4-1e7/R_{r}__rho_{rho}" for r in (10, 100) for rho in (0.0, 0.1)}
+T1 = {(k, mu): f"paper/table1-k{k}-mu{mu}-pooled-4e7" for mu in (0.9, 0.5) for k in (5, 10, 20)}
+T2 = {rho: f"paper/table2-1e7/rho_{rho}" for rho in (0.0, 0.05, 0.1)}
+T3 = {rho: f"paper/table3-6e6/rho_{rho}" for rho in (0.01, 0.05)}
+T4 = {(r, rho): f"paper/table4-1e7/R_{r}__rho_{rho}" for r in (10, 100) for rho in (0.0, 0.1)}
 PAPER_TABLES = (("table1", list(T1.values())), ("table2", list(T2.values())))
 PAPER_TABLES += (("table3", list(T3.values())), ("table4", list(T4.values())))
-M2A, M2B = "maze2d-a-grid-2e6", "maze2d-b-5e6/scenario_B"
+M2A, M2B = "paper/maze2d-a-grid-2e6", "paper/maze2d-b-5e6/scenario_B"
 B6I, B6O = (
-    "ablations/maze2d-b-import-entropy1e-2-6seeds-5e6",
-    "ablations/maze2d-b-others-entropy1e-2-6seeds-5e6",
+    "studies/ablations/maze2d-b-import-entropy1e-2-6seeds-5e6",
+    "studies/ablations/maze2d-b-others-entropy1e-2-6seeds-5e6",
 )
-M3A, M3B = "maze3d-a-all-at-3.7e6", "maze3d-b-all-at-1.75e6"
+M3A, M3B = "paper/maze3d-a-all-at-3.7e6", "paper/maze3d-b-all-at-1.75e6"
 BEST = "best other"
 KEYS = {
     "episodes_per_update": "M",
@@ -115,33 +115,37 @@ def _against(directory: str, reference: str = "import") -> list:
 
 def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] | None]]]]:
     """(title, reference, [(setting, directory, method, the (directory, method) it is compared with)])."""
-    pol = "ablations/maze2d-a-informed-policy/"
+    pol = "studies/ablations/maze2d-a-informed-policy/"
     head, imp = pol + "import-head-from-informed-entropy1e-2", pol + "import-entropy1e-2-lambda0.5-0.75"
     oracle = {
-        "Maze2d A": "ablations/maze2d-a-informed-grid-2e6",
-        "Maze3d A": "ablations/maze3d-a-informed-entropy1e-2-lr3e-4-3e6",
-        "Maze3d B": "maze3d-b-oracle-3e6-partial",
+        "Maze2d A": "studies/ablations/maze2d-a-informed-grid-2e6",
+        "Maze3d A": "studies/ablations/maze3d-a-informed-entropy1e-2-lr3e-4-3e6",
+        "Maze3d B": "studies/maze3d-b-oracle-3e6-partial",
     }
-    learner = {"Maze2d A": M2A, "Maze3d A": "maze3d-a-import-6e6-partial", "Maze3d B": "maze3d-b-import-6e6"}
+    learner = {
+        "Maze2d A": M2A,
+        "Maze3d A": "selection/maze3d-a-import-6e6-partial",
+        "Maze3d B": "selection/maze3d-b-import-6e6",
+    }
     m32 = [f"table2-1e6/rho_{r}" for r in (0.0, 0.05, 0.1)] + [f"table3-1e6/rho_{r}" for r in (0.01, 0.05)]
     m32 += [f"table4-1e6/R_{r}__rho_{rho}" for r in (10, 100) for rho in (0.0, 0.1)]
     sanity = (
-        "sanity/acrobot-oracle-default-physics",
-        "sanity/cartpole-oracle-default-physics",
-        "sanity/pendulum-oracle-default-physics",
-        "halfcheetah-vel-oracle-fixed-1e7",
+        "studies/sanity/acrobot-oracle-default-physics",
+        "studies/sanity/cartpole-oracle-default-physics",
+        "studies/sanity/pendulum-oracle-default-physics",
+        "studies/halfcheetah-vel-oracle-fixed-1e7",
     )
-    acrobot = "acrobot-import-rho0.01-6e6"
+    acrobot = "studies/acrobot-import-rho0.01-6e6"
     changed = (
         ("λ_h 10⁻³", "entropy1e-3"),
         ("λ_h 10⁻¹", "entropy0.1"),
         ("η 10⁻³", "lr1e-3"),
         ("L = 20", "l20"),
     )
-    pendulum = [(f"ρ={r}", f"pendulum-1e7/rho_{r}") for r in (0.0, 0.05)]
-    h32, h16_32 = "maze3d-a-hs32-6e6-partial", "maze3d-a-hs16-32-at-2.9e6"
+    pendulum = [(f"ρ={r}", f"studies/pendulum-1e7/rho_{r}") for r in (0.0, 0.05)]
+    h32, h16_32 = "studies/maze3d-a-hs32-6e6-partial", "studies/maze3d-a-hs16-32-at-2.9e6"
     cheetah = [
-        (f"{name} ρ={r}", f"{family}-1.3e6/rho_{r}")
+        (f"{name} ρ={r}", f"studies/{family}-1.3e6/rho_{r}")
         for family, name in (("halfcheetah-dir", "direction"), ("halfcheetah-vel", "velocity"))
         for r in (0.0, 0.05)
     ]
@@ -161,9 +165,9 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
             "the preset's configuration",
             [("the preset's, at c3237c0", T3[0.01], "import", (acrobot, "import"))]
             + [
-                (label, f"acrobot-import-{name}-rho0.01-6e6", "import", (acrobot, "import"))
+                (label, f"studies/acrobot-import-{name}-rho0.01-6e6", "import", (acrobot, "import"))
                 for label, name in changed
-                if (RESULTS / f"acrobot-import-{name}-rho0.01-6e6").is_dir()
+                if (RESULTS / f"studies/acrobot-import-{name}-rho0.01-6e6").is_dir()
             ],
         ),
         (
@@ -178,9 +182,9 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
                 ("Maze2d A, λ_h 10⁻²", head, "import-head-from-informed", (imp, "import")),
                 (
                     "Maze2d B, λ_h selected",
-                    "ablations/maze2d-b-head-from-informed-5e6",
+                    "studies/ablations/maze2d-b-head-from-informed-5e6",
                     "import-head-from-informed",
-                    ("ablations/maze2d-b-import-5e6", "import"),
+                    ("studies/ablations/maze2d-b-import-5e6", "import"),
                 ),
             ],
         ),
@@ -195,7 +199,10 @@ def beyond() -> list[tuple[str, str, list[tuple[str, str, str, tuple[str, str] |
         (
             "M = 4 against M = 32 episodes per update, IMPORT(β>0), 10⁶ steps",
             "M = 32",
-            [(d.replace("-1e6/", " "), d, "import", (f"m32/{d}", "import")) for d in m32],
+            [
+                (d.replace("-1e6/", " "), f"studies/{d}", "import", (f"studies/m32/{d}", "import"))
+                for d in m32
+            ],
         ),
         (
             "Learner sanity: the oracle on each family's reference physics (ρ = 0)",

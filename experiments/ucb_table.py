@@ -4,7 +4,7 @@ K in {5, 10, 20} x mu_max in {0.9, 0.5}, mu_min = 0.1, rho = 0.05, T = 100, 3 se
 baselines do not learn, so total_env_steps=1 gives a single evaluation (100 validation and 100 test
 tasks per seed); the configuration with the best mean validation return is reported on test tasks.
 
-    python -m experiments.ucb_table            # writes experiments/results/ucb_table.md
+    python -m experiments.ucb_table            # writes experiments/results/studies/ucb_table.md
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ PAPER = {
     (20, 0.5): (15.63, 14.63),
 }
 TOLERANCE = 2.5
-RESULTS = pathlib.Path(__file__).parent / "results" / "ucb_table.md"
+RESULTS = pathlib.Path(__file__).parent / "results" / "studies" / "ucb_table.md"
 
 
 def run_setting(k: int, mu_max: float, seeds: int) -> dict:

@@ -133,8 +133,8 @@ def test_plateau_finds_where_a_curve_stops_rising(tmp_path, monkeypatch, capsys)
 
 
 def test_merge_runs_puts_each_method_of_separate_runs_in_one_table(tmp_path, monkeypatch, capsys):
-    oracle = "experiments/results/ablations/maze3d-a-informed-entropy1e-2-lr3e-4-3e6"
-    import_ = "experiments/results/maze3d-a-import-3e6"
+    oracle = "experiments/results/studies/ablations/maze3d-a-informed-entropy1e-2-lr3e-4-3e6"
+    import_ = "experiments/results/studies/maze3d-a-import-3e6"
     out = tmp_path / "merged"
     monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(out), oracle, import_])
     runpy.run_module("experiments.merge_runs", run_name="__main__")
@@ -152,8 +152,8 @@ def test_merge_runs_puts_each_method_of_separate_runs_in_one_table(tmp_path, mon
 def test_merge_runs_until_a_common_budget_selects_as_the_shorter_run_did(tmp_path, monkeypatch, capsys):
     """IMPORT's 6e6 run cut at 3e6 gives the table of the 3e6 run whose records it repeats."""
     longer, shorter = (
-        "experiments/results/maze3d-a-import-6e6-partial",
-        "experiments/results/maze3d-a-import-3e6",
+        "experiments/results/selection/maze3d-a-import-6e6-partial",
+        "experiments/results/studies/maze3d-a-import-3e6",
     )
     out = tmp_path / "at-3e6"
     monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(out), longer, "--until", "3000000"])
@@ -200,14 +200,14 @@ def test_head_ablation_stops_term_a_at_the_policy_head(monkeypatch):
     assert norms["ablation"][informed] == norms["import"][informed]  # π_μ's term is IMPORT's
 
 
-POOLED_LR_RUN = "experiments/results/table1-k10-mu0.9-lr1e-3-4e7"
+POOLED_LR_RUN = "experiments/results/selection/table1-k10-mu0.9-lr1e-3-4e7"
 
 
 @pytest.mark.parametrize("order", [1, -1])
 def test_merge_runs_pool_selects_over_the_configurations_of_both_runs(order, tmp_path, monkeypatch, capsys):
     """Table 1's K = 10 bandit at η = 3·10⁻³ (the preset's run) and at η = 10⁻³ (a sweep), pooled in
     either order: each method is the run whose selected configuration validates better, with its cell."""
-    runs = [Path("experiments/results/table1-4e7/K_10__mu_max_0.9"), Path(POOLED_LR_RUN)][::order]
+    runs = [Path("experiments/results/selection/table1-4e7/K_10__mu_max_0.9"), Path(POOLED_LR_RUN)][::order]
     out = tmp_path / "pooled"
     monkeypatch.setattr(sys, "argv", ["merge_runs.py", str(out), *map(str, runs), "--pool"])
     runpy.run_module("experiments.merge_runs", run_name="__main__")

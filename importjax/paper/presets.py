@@ -148,7 +148,7 @@ MAZE_QUICK_GRID = {**QUICK_GRID, "entropy_coef": [1e-3]}
 
 # Beyond the paper: Pendulum with a Gaussian head. Its returns (−100…−1600 per episode of 200 steps)
 # need reward_scale 0.1 for the critic to keep up; M = 16, λ_c = 0.5 and no entropy bonus: the informed
-# oracle on Pendulum-v1's own physics reaches −158.5 in 2·10⁶ steps (experiments/results/sanity/).
+# oracle on Pendulum-v1's own physics reaches −158.5 in 2·10⁶ steps (experiments/results/studies/sanity/).
 PENDULUM_QUICK_GRID = {
     "lr": [3e-3],
     "episodes_per_update": [16],
@@ -164,7 +164,7 @@ PENDULUM_GRID = {
 }
 
 # Beyond the paper: brax's HalfCheetah families, one configuration for every method, chosen on the
-# informed oracle at a fixed target of 1.5 m/s (experiments/results/halfcheetah-vel-oracle-fixed-1e7):
+# informed oracle at a fixed target of 1.5 m/s (experiments/results/studies/halfcheetah-vel-oracle-fixed-1e7):
 # η = 1e-3 with initial log-std −1 reaches 80 % of its rise from standing still (−300) to 1e7 (−118.4)
 # by 1.3e6 steps, the comparison's budget, as the oracle still improves at 1e7 and 36 runs of 1e7 a
 # family are past these cores (1.3e6 took 64 min a family on a 2-core AMD EPYC); log-std 0 gets there
