@@ -1,6 +1,6 @@
 """The probability of improvement's bootstrap: rliable's Mann-Whitney form against importjax's pairwise one.
 
-    python benchmarks/intervals.py [--seeds 10] [--reps 2000]
+    python -m benchmarks.intervals [--seeds 10] [--reps 2000]
 prints one JSON line: both forms' value on the same scores (equal) and the seconds each bootstrap takes.
 """
 

@@ -2,9 +2,9 @@
 (summary.json, table.md, config.json), the paper's values in `importjax.paper.presets` and the facts of
 `experiments/reproduction.toml`. No curves are read, so it runs in seconds and writes the same bytes.
 
-    python experiments/reproduction.py                # writes REPRODUCTION.md
-    python experiments/reproduction.py --dirs         # writes experiments/results/*/README.md
-    python experiments/reproduction.py [--dirs] --check   # exit 1 where a file differs
+    python -m experiments.reproduction                # writes REPRODUCTION.md
+    python -m experiments.reproduction --dirs         # writes experiments/results/*/*/README.md
+    python -m experiments.reproduction [--dirs] --check   # exit 1 where a file differs
 """
 
 from __future__ import annotations
@@ -17,9 +17,7 @@ import re
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # the two modules beside this script
-
-from reproduction_data import (  # noqa: E402
+from experiments.reproduction_data import (
     BEST,
     FACTS,
     KEYS,
@@ -33,10 +31,9 @@ from reproduction_data import (  # noqa: E402
     claims,
     summary,
 )
-from reproduction_dirs import readme, table  # noqa: E402
-
-from importjax.paper.presets import PRESETS  # noqa: E402
-from importjax.systems.config import HParams, Shape  # noqa: E402
+from experiments.reproduction_dirs import readme, table
+from importjax.paper.presets import PRESETS
+from importjax.systems.config import HParams, Shape
 
 SHARED = {"episodes_per_update": [4]}  # every paper-table run's: named once, in the column's header
 DEFAULTS = {
@@ -90,7 +87,7 @@ def paper_section() -> tuple[list[str], list[tuple[str, float, str]]]:
                 rows.append([setting.name, LABELS[method], fmt(paper), fmt(ours), f"{r:.2f}", verdict])
         out += table(["setting", "method", "paper", "ours", "ours/paper", "verdict"], rows)
         out += [
-            f"Ours from `experiments/results/{directories[0].split('/')[0]}`"
+            f"Ours from `experiments/results/{'/'.join(directories[0].split('/')[:2])}`"
             + ("" if name != "table1" else " (and the other five `table1-k*-mu*-pooled-4e7`)")
             + f", {steps(directories[0])} env steps per run, 3 seeds.",
             "",
@@ -178,8 +175,9 @@ def trained(directory: str) -> list[dict]:
     path = RESULTS / directory / "config.json"
     if path.exists():
         return [json.loads(path.read_text())]
-    command = FACTS["runs"][directory]["command"]
-    return [json.loads((ROOT / d / "config.json").read_text()) for d in command.split()[3:-1]]
+    words = FACTS["runs"][directory]["command"].split()
+    _, *pooled = [word for word in words if word.startswith("experiments/")]  # the first: the pool itself
+    return [json.loads((ROOT / d / "config.json").read_text()) for d in pooled]
 
 
 def grid_text(configs: list[dict]) -> str:
@@ -237,11 +235,11 @@ def budgets_section() -> list[str]:
         "",
     ]
     budget = [
-        ("quick", "table1-quick/{s}"),
-        ("4·10⁶", "table1-4e6/{s}"),
-        ("10⁷, 2 × 2 grid", "table1-k{k}-mu{mu}-1e7"),
-        ("4·10⁷, η 3·10⁻³", "table1-4e7/{s}"),
-        ("4·10⁷, η selected", "table1-k{k}-mu{mu}-pooled-4e7"),
+        ("quick", "studies/table1-quick/{s}"),
+        ("4·10⁶", "studies/table1-4e6/{s}"),
+        ("10⁷, 2 × 2 grid", "studies/table1-k{k}-mu{mu}-1e7"),
+        ("4·10⁷, η 3·10⁻³", "selection/table1-4e7/{s}"),
+        ("4·10⁷, η selected", "paper/table1-k{k}-mu{mu}-pooled-4e7"),
     ]
     rows = []
     for setting in PRESETS["table1"].settings:
@@ -251,7 +249,7 @@ def budgets_section() -> list[str]:
             [setting.name, fmt(setting.paper["import"])]
             + [fmt(cell(p.format(s=s, k=k, mu=mu), "import")) for _, p in budget]
         )
-    out += ["IMPORT(β>0) on Table 1 by budget (`experiments/results/table1-*`):", ""]
+    out += ["IMPORT(β>0) on Table 1 by budget (`experiments/results/*/table1-*`):", ""]
     return out + table(["setting", "paper"] + [b for b, _ in budget], rows)
 
 
@@ -271,7 +269,7 @@ def reproduction() -> str:
     out = [
         "# Reproduction of the paper's experiments",
         "",
-        "Written by `python experiments/reproduction.py` from the committed `summary.json`, `table.md` and "
+        "Written by `python -m experiments.reproduction` from the committed `summary.json`, `table.md` and "
         "`config.json` files under `experiments/results/` and the paper's values in "
         "`importjax/paper/presets.py`; "
         "`--check` tells whether this file is current. Each results directory's `README.md` gives its "
@@ -322,7 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             path.write_text(text)
     for path in stale:
-        print(f"{path} differs from what experiments/reproduction.py writes", file=sys.stderr)
+        print(f"{path} differs from what python -m experiments.reproduction writes", file=sys.stderr)
     return 1 if stale else 0
 
 

@@ -8,7 +8,7 @@ import pytest
 
 import importjax
 from importjax.cli.main import main
-from importjax.sweeps.spec import SweepError
+from importjax.errors import SweepError
 
 from tiny import TINY_ENV, tiny_grid
 

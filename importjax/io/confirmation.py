@@ -11,10 +11,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from importjax.errors import SweepError
 from importjax.io.directory import RunDirectory, check_new, check_resumable, sweep_config
 from importjax.io.runner import RunOptions, run_sweep
 from importjax.sweeps.results import SweepResult
-from importjax.sweeps.spec import FIELD_DOMAINS, SweepError, SweepSpec, reads
+from importjax.sweeps.spec import FIELD_DOMAINS, SweepSpec, reads
 from importjax.sweeps.sweep import Sweep
 
 DEFAULT_SEEDS = 10
