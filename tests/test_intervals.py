@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from rliable import library, metrics
 
-from importjax.io.report import intervals_markdown
+from importjax.io.report import intervals_markdown, plot_intervals
 from importjax.sweeps import intervals
 from importjax.sweeps.intervals import Interval, against_paper, verdict
 
@@ -80,3 +80,11 @@ def test_intervals_table_compares_every_method_with_import():
     assert rows["TI"].endswith("| level |")
     assert "diverged" in rows["TS"]
     assert rows["IMPORT(β>0)"].endswith("| — | — |")
+
+
+def test_interval_figure_draws_the_methods_with_finite_cells(tmp_path):
+    from PIL import Image
+
+    plot_intervals(tmp_path / "intervals.png", {"import": X, "rnn": Y, "ts": np.full(10, np.nan)}, "bandit")
+    image = Image.open(tmp_path / "intervals.png")
+    assert image.format == "PNG" and image.width > 400

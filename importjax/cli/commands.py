@@ -35,6 +35,7 @@ from importjax.io.report import (
     intervals_markdown,
     metrics,
     plot_curves,
+    plot_intervals,
     results_title,
     selected_cells,
     table_markdown,
@@ -266,8 +267,10 @@ def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
     write_atomic(run.path / "table.md", table)
     print(table)
     if has_intervals(curves):  # from MIN_SEEDS seeds: each cell's interval and the verdicts
-        intervals = intervals_markdown(selected_cells(curves), title)
+        cells = selected_cells(curves)
+        intervals = intervals_markdown(cells, title)
         write_atomic(run.path / INTERVALS_FILE, intervals)
+        plot_intervals(run.path / "intervals.png", cells, title)
         print(intervals)
 
 

@@ -1,6 +1,6 @@
 """Tables and plots of results: table.md (ours beside the paper's), intervals.md (cells with their
 bootstrap intervals, `sweeps.intervals`) and curves.png, and the results files a finished sweep writes
-(curves.npz, table.md, intervals.md from `MIN_SEEDS` seeds, curves.png, summary.json)."""
+(curves.npz, table.md, intervals.md and intervals.png from `MIN_SEEDS` seeds, curves.png, summary.json)."""
 
 from __future__ import annotations
 
@@ -112,6 +112,31 @@ def intervals_markdown(cells: dict[str, np.ndarray], title: str = "", reference:
         improvement = improvement_interval(cells[reference], scores)
         lines.append(f"| {method_label(method)} | {cell} | {improvement} | {verdict(improvement)} |")
     return "\n".join(line for line in lines if line != "") + "\n"
+
+
+def plot_intervals(path: Path, cells: dict[str, np.ndarray], title: str = "") -> None:
+    """intervals.png: rliable's interval-estimate figure of the cells, their mean and IQM over seeds
+    with 95 % bootstrap intervals, one row per method."""
+    from matplotlib import pyplot
+    from rliable import plot_utils
+
+    from importjax.sweeps.intervals import iqm_interval
+
+    order = [m for m in method_order(set(cells)) if np.isfinite(cells[m]).all()]
+    estimates = {m: (mean_interval(cells[m]), iqm_interval(np.reshape(cells[m], (-1, 1)))) for m in order}
+    labels = {m: method_label(m) for m in order}
+    fig, _ = plot_utils.plot_interval_estimates(
+        {labels[m]: np.array([e.point for e in estimates[m]]) for m in order},
+        {labels[m]: np.array([[e.low for e in estimates[m]], [e.high for e in estimates[m]]]) for m in order},
+        metric_names=["Mean", "IQM"],
+        algorithms=[labels[m] for m in order],
+        xlabel=f"test return{', ' + title if title else ''}",
+        xlabel_y_coordinate=-0.45 / max(1, len(order) / 3),
+    )
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight")
+    pyplot.close(fig)  # rliable draws on pyplot's figures: this one is not left open
+    write_atomic(path, palette_png(buffer.getvalue()))
 
 
 def metric_values(result: MethodResult, metric: str) -> np.ndarray | None:
@@ -250,7 +275,9 @@ def write_results(directory: Path, result: SweepResult, name: str | None = None)
     write_curves(directory / CURVES_FILE, result.methods)
     write_atomic(directory / "table.md", table_markdown({title: summary}))
     if has_intervals(result.methods):
-        write_atomic(directory / INTERVALS_FILE, intervals_markdown(selected_cells(result.methods), title))
+        cells = selected_cells(result.methods)
+        write_atomic(directory / INTERVALS_FILE, intervals_markdown(cells, title))
+        plot_intervals(directory / "intervals.png", cells, title)
     plot_curves(directory / "curves.png", summary, result.methods, title)
     write_summary(directory / SUMMARY_FILE, summary)  # last: summary.json marks a run finished
     return summary
