@@ -1,5 +1,7 @@
 """The training run: vmapped == alone, determinism, memory resets, env-step accounting, selection."""
 
+from types import SimpleNamespace
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -191,3 +193,34 @@ def test_l_step_returns_are_a_grid_key_shown_only_when_named():
     assert "return_steps" not in without.summary()["methods"]["rnn"]["best_config"]
     # 5-step returns bootstrap with the critic: the runs differ from Monte-Carlo ones.
     assert not np.array_equal(with_l.methods["rnn"].val_return, without.methods["rnn"].val_return)
+
+
+def test_the_informed_diagnostic_draws_no_key_the_tested_policy_draws(monkeypatch):
+    from importjax.systems import train
+
+    def drawn(key, num_envs, num_steps):
+        """A rollout's keys (`rollout_together`): its own, its reset/steps/final keys, each episode's
+        reset key, each step's key and that step's act/sample/env keys."""
+        reset, steps, final = jax.random.split(key, 3)
+        per_step = jax.random.split(steps, num_steps)
+        keys = [key[None], jnp.stack([reset, steps, final]), jax.random.split(reset, num_envs), per_step]
+        keys.append(jax.vmap(lambda k: jax.random.split(k, 3))(per_step).reshape(-1, 2))
+        return {tuple(map(int, k)) for k in np.asarray(jnp.concatenate(keys))}
+
+    rollouts = []
+
+    def recorded(env, env_params, policy, key, num_envs, num_steps):  # the keys only, no episodes
+        rollouts.append(drawn(key, num_envs, num_steps))
+        return SimpleNamespace(episode_returns=lambda: jnp.zeros(num_envs))
+
+    monkeypatch.setattr(train, "evaluation_rollout", recorded)
+    problem = make_problem("bandit", TINY_ENV)
+    method = METHODS["import"](problem, Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4))
+    trainer = train.Trainer(method, 1000, 1, eval_episodes=10)
+    for seed in range(3):
+        rollouts.clear()
+        state = trainer.init(jax.random.PRNGKey(seed), HParams())
+        trainer.evaluation(state, HParams(), jnp.asarray(True), {})
+        tested, informed = rollouts  # the test-time policy's evaluation, then π_μ's diagnostic
+        assert len(informed) == 1 + 3 + 10 + 10 + 30
+        assert not tested & informed

@@ -132,14 +132,14 @@ class Trainer:
         return (state.env_steps < state.env_step_budget) & ~state.diverged
 
     def informed_return(self, params: Any, hparams: HParams, key: jax.Array) -> jax.Array:
-        """Mean return of π_μ on validation episodes, drawn with its own key (a diagnostic: the test-time
-        policy's evaluation keeps its draws)."""
+        """Mean return of π_μ on validation episodes, drawn with its own key, `informed_key(key)` (a
+        diagnostic: the test-time policy's evaluation keeps its draws)."""
         problem, n = self.method.problem, self.eval_episodes
         trajectory = evaluation_rollout(
             problem.env,
             problem.env_params.replace(split=jnp.full((n,), VAL)),
             self.method.informed_policy(params),
-            jax.random.fold_in(key, 1),
+            informed_key(key),
             n,
             problem.num_steps,
         )
@@ -197,6 +197,12 @@ class Trainer:
         if not self.method.learns:
             return jnp.asarray(True)
         return (state.env_steps >= state.env_step_budget) | state.diverged
+
+
+def informed_key(eval_key: jax.Array) -> jax.Array:
+    """π_μ's evaluation key: outside `split(eval_key, 3)`, the keys of the test-time policy's rollout
+    (`rollout_together`), and so outside every key drawn from them."""
+    return jax.random.fold_in(eval_key, 3)
 
 
 def _select(condition: jax.Array, on_true: Any, on_false: Any) -> Any:
