@@ -2,6 +2,7 @@
 the selected policy it loads and acts with, its diagnostics, its monitors and its spec files."""
 
 import json
+import shutil
 
 import jax
 import jax.numpy as jnp
@@ -220,3 +221,27 @@ def test_a_spec_file_is_what_dump_config_prints(tmp_path, capsys):
             main(["sweep", "--config", str(tmp_path / ("spec.yml" if not args else "spec.json")), *args])
         err = capsys.readouterr().err
         assert exit_info.value.code == 2 and field in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_policy_is_read_at_the_checkpoint_its_summary_names(run_dir, tmp_path, capsys):
+    damaged = tmp_path / "run"
+    shutil.copytree(run_dir, damaged)
+    summary = json.loads((damaged / "summary.json").read_text())
+    newest = damaged / "checkpoints" / str(summary["checkpoint"])
+    assert newest.is_dir() and summary["checkpoint"] == max(
+        int(p.name) for p in newest.parent.iterdir() if p.name.isdigit()
+    )
+    for file in (f for f in newest.rglob("*") if f.is_file()):
+        file.write_bytes(np.random.default_rng(0).bytes(file.stat().st_size))
+    recorded = importjax.load(run_dir).evaluate("import", 0)
+    with pytest.raises(importjax.SweepError, match="unreadable .*allowed: `importjax resume") as refusal:
+        importjax.load(damaged).evaluate("import", 0)
+    assert str(refusal.value).startswith(str(newest)) and "\n" not in str(refusal.value)
+    with pytest.warns(UserWarning, match="newest readable checkpoint's, older than summary.json's"):
+        older = importjax.load(damaged, allow_older=True).evaluate("import", 0)
+    assert older != recorded  # the previous checkpoint's best parameters, not those summary.json reports
+    assert "resuming" not in capsys.readouterr().err  # reading resumes nothing
+    main(["resume", str(damaged), "--quiet"])  # computes the damaged checkpoint again
+    for name in ("summary.json", "curves.npz"):
+        assert (damaged / name).read_bytes() == (run_dir / name).read_bytes(), name
+    assert importjax.load(damaged).evaluate("import", 0) == recorded

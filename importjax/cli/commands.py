@@ -28,7 +28,7 @@ from importjax.io.directory import PARTIAL, RunDirectory, check_new, check_resum
 from importjax.io.files import write_atomic
 from importjax.io.render import render_episodes
 from importjax.io.report import env_title, metrics, plot_curves, results_title, table_markdown, write_results
-from importjax.io.runner import RunOptions, results_so_far, run_sweep
+from importjax.io.runner import RunOptions, recorded_checkpoint_lost, results_so_far, run_sweep
 from importjax.io.trained import load
 from importjax.paper.presets import PRESETS
 from importjax.paper.reproduction import Reproduction, render_reproduction
@@ -201,7 +201,8 @@ def resume(
     group: Group = GroupFlags(),
 ) -> None:
     """Continue an interrupted `sweep` or `reproduce` in DIRECTORY from its latest checkpoint, with the
-    settings in its config.json (the same as repeating the original command with --resume).
+    settings in its config.json (the same as repeating the original command with --resume); a finished
+    sweep whose summary.json names an unreadable checkpoint computes it again from its newest readable one.
 
     Args:
         directory: the run (or reproduction) directory.
@@ -216,7 +217,7 @@ def resume(
         _reproduce(Reproduction.of(saved), saved.path, True, run)
         return
     extension = None if total_env_steps is None else saved.extended(total_env_steps)
-    if extension is None and saved.finished:
+    if extension is None and saved.finished and not recorded_checkpoint_lost(saved):
         raise SweepError(
             f"directory: {str(directory)!r} has finished (summary.json); allowed: an unfinished run"
         )

@@ -114,7 +114,29 @@ def quiet_saves() -> None:
     logging.getLogger("absl").addFilter(ORBAX_ERRORS)  # once: a logger holds a filter once
 
 
-def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool = False) -> int:
+class UnreadableCheckpoint(RunDirectoryError):
+    """A checkpoint asked for by its step that cannot be read: `path` and `why`."""
+
+    def __init__(self, path: Path, why: str):
+        super().__init__(f"{path}: unreadable ({why})")
+        self.path, self.why = path, why
+
+
+def restore_step(manager: ocp.CheckpointManager, sweep: Sweep, step: int) -> int:
+    """Load checkpoint `step` (and no other) into `sweep`, read by this process alone; returns its chunk
+    count, or raises `UnreadableCheckpoint` naming it."""
+    path = Path(manager.directory) / str(step)
+    try:
+        restored = _read(path, sweep.state_tree()[0])
+    except Exception as error:  # noqa: BLE001 - any failure to read is the checkpoint's
+        raise UnreadableCheckpoint(path, reason(error)) from None
+    sweep.load_state_tree(restored["states"], restored["records"])
+    return int(restored["progress"]["chunk"])
+
+
+def restore_latest(
+    manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool = False, note: bool = True
+) -> int:
     """Load the newest checkpoint every process can read into `sweep`; returns its chunk count (0 if none).
 
     Orbax commits a checkpoint atomically, so a half-written one is never listed; one that fails to
@@ -122,8 +144,9 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool
     process reads without collectives, then the group agrees on the newest step all of them read
     (`gather_ints`: a step one process cannot read is skipped by all). With `set_aside` (a run that
     goes on), the skipped newer ones are then renamed `unreadable-N`: Orbax would otherwise skip saving
-    their chunks again and, keeping the newest two, delete the readable one restored here. If none can
-    be read, `RunDirectoryError` names the directory and nothing is changed.
+    their chunks again and, keeping the newest two, delete the readable one restored here; each skipped
+    one is noted on stderr unless `note` is false. If none can be read, `RunDirectoryError` names the
+    directory and nothing is changed.
     """
     states, _ = sweep.state_tree()  # the live (freshly initialised) states give the structure
     # The steps as they are now, not as when the manager was made: a run still going (read by `report`)
@@ -157,10 +180,11 @@ def restore_latest(manager: ocp.CheckpointManager, sweep: Sweep, set_aside: bool
             "config.json"
         )
     skipped = [step for step in steps if step > bound]
-    for step in skipped:
+    doing = "resuming from" if set_aside else "reading"
+    for step in skipped if note else ():
         readers = [str(p) for p, newest in enumerate(first) if newest < step]
         cause = why.get(step) or f"process {', '.join(readers)} of {len(first)} cannot read it"
-        print(f"importjax: note: checkpoint {step} is unreadable ({cause}); resuming from checkpoint {bound}",
+        print(f"importjax: note: checkpoint {step} is unreadable ({cause}); {doing} checkpoint {bound}",
               file=sys.stderr)  # fmt: skip
     sweep.load_state_tree(restored["states"], restored["records"])
     if set_aside and skipped:

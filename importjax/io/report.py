@@ -12,8 +12,8 @@ import numpy as np
 from importjax.io.curves import FILE as CURVES_FILE
 from importjax.io.curves import write_curves
 from importjax.io.files import write_atomic
+from importjax.io.summary import CHECKPOINT_FIELD, write_summary
 from importjax.io.summary import FILE as SUMMARY_FILE
-from importjax.io.summary import write_summary
 from importjax.sweeps.results import MethodResult, SweepResult, config_label
 from importjax.sweeps.selection import smooth
 from importjax.systems.methods import METHODS
@@ -187,11 +187,16 @@ def results_title(summary: dict[str, Any], methods: dict[str, MethodResult], nam
     return title
 
 
-def write_results(directory: Path, result: SweepResult, name: str | None = None) -> dict[str, Any]:
-    """curves.npz, table.md, curves.png and summary.json of a sweep's results; returns the summary."""
+def write_results(
+    directory: Path, result: SweepResult, name: str | None = None, checkpoint: int | None = None
+) -> dict[str, Any]:
+    """curves.npz, table.md, curves.png and summary.json of a sweep's results; returns the summary.
+    `checkpoint`: the checkpoint holding them (its chunk count), recorded in summary.json."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     summary = result.summary()
+    if checkpoint is not None:
+        summary[CHECKPOINT_FIELD] = checkpoint
     title = results_title(summary, result.methods, name)
     write_curves(directory / CURVES_FILE, result.methods)
     write_atomic(directory / "table.md", table_markdown({title: summary}))

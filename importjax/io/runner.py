@@ -11,9 +11,11 @@ from pathlib import Path
 from typing import Any
 
 from importjax.io.checkpoints import (
+    UnreadableCheckpoint,
     checkpoint_manager,
     finish_saving,
     restore_latest,
+    restore_step,
     save_checkpoint,
 )
 from importjax.io.directory import (
@@ -27,6 +29,7 @@ from importjax.io.directory import (
 )
 from importjax.io.files import MB, WriteError, free_mb, write_json
 from importjax.io.report import write_results
+from importjax.io.summary import CHECKPOINT_FIELD
 from importjax.sweeps.backend import Watchdog, stall_seconds
 from importjax.sweeps.distributed import (
     PeerWatch,
@@ -125,7 +128,7 @@ def run_sweep(
                     manager.close()
         result = sweep.result()
         if primary():
-            write_results(out, result, options.title)
+            write_results(out, result, options.title, checkpoint=chunk)
         return result
 
 
@@ -156,8 +159,9 @@ def _extend(sweep: Sweep, out: Path, extension: dict[str, Any]) -> None:
             )
 
 
-def results_so_far(run: RunDirectory) -> SweepResult | None:
-    """An unfinished sweep's results at its latest checkpoint (read only), or None without one.
+def results_so_far(run: RunDirectory, at: int | None = None, note: bool = True) -> SweepResult | None:
+    """A sweep's results at its latest checkpoint (read only), or at checkpoint `at` (`UnreadableCheckpoint`
+    if it cannot be read), or None without a checkpoint; `note`: say which newer ones were unreadable.
 
     A run made on N devices (a process group's included) is read on N devices."""
     run.check_devices()
@@ -167,9 +171,25 @@ def results_so_far(run: RunDirectory) -> SweepResult | None:
         return None
     sweep.start()
     try:
-        return sweep.result() if restore_latest(manager, sweep) else None
+        if at is not None:
+            restore_step(manager, sweep, at)
+            return sweep.result()
+        return sweep.result() if restore_latest(manager, sweep, note=note) else None
     finally:
         manager.close()
+
+
+def recorded_checkpoint_lost(run: RunDirectory) -> bool:
+    """Whether a finished run's summary.json names a checkpoint that cannot be read (then `importjax
+    resume` computes it again from the newest readable one)."""
+    at = run.summary().get(CHECKPOINT_FIELD) if run.finished else None
+    if at is None:
+        return False
+    try:
+        results_so_far(run, at)
+    except UnreadableCheckpoint:
+        return True
+    return False
 
 
 def sweep(

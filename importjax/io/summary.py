@@ -4,7 +4,8 @@ Schema (`schema`: 1): `env` (the family's name and options), `total_env_steps`, 
 `methods`, per method: `best_config` (the selected configuration's hyperparameters, or null when every
 configuration diverged), `test_return_mean` and `test_return_std` (over seeds, population std, of the
 test return at each seed's best validation evaluation), `val_return_best_mean` (the selection's score)
-and `diverged_configs`.
+and `diverged_configs`; and, for a run that checkpoints, `checkpoint`: the checkpoint (its chunk
+count) that holds the parameters and records it reports, the one `importjax.load(DIR).policy()` reads.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 from importjax.io.files import RunDirectoryError, read_json, write_json
 
 FILE = "summary.json"
+CHECKPOINT_FIELD = "checkpoint"
 
 
 def write_summary(path: Path, summary: dict[str, Any]) -> None:
@@ -30,6 +32,8 @@ def read_summary(path: Path) -> dict[str, Any]:
         raise RunDirectoryError(f"{path}: no 'methods' table; allowed: a summary.json importjax wrote")
     number = (int, float, type(None))
     wanted = {"env": dict, "total_env_steps": int}
+    if CHECKPOINT_FIELD in summary:  # a run that keeps no checkpoint records none
+        wanted[CHECKPOINT_FIELD] = int
     entry_wanted = {
         "best_config": (dict, type(None)), "test_return_mean": number, "test_return_std": number,
         "val_return_best_mean": number, "diverged_configs": list,

@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
 from typing import Any
 
 import jax
 import jax.numpy as jnp
 
+from importjax.io.checkpoints import UnreadableCheckpoint
 from importjax.io.directory import RunDirectory
 from importjax.io.files import RunDirectoryError
+from importjax.io.summary import CHECKPOINT_FIELD
 from importjax.networks.actions import ActionHead
 from importjax.sweeps.results import MethodResult, config_label
 from importjax.sweeps.spec import SweepError
@@ -65,15 +68,22 @@ class TrainedPolicy:
 
 
 class Run:
-    """A run directory with what it trained: `spec`, `summary()`, `curves()`, and `policy(...)`."""
+    """A run directory with what it trained: `spec`, `summary()`, `curves()`, and `policy(...)`.
 
-    def __init__(self, directory: RunDirectory):
+    A finished run's policies and records are read at the checkpoint its summary.json names, so they
+    are the ones it reports; where that one is unreadable they are refused, unless `allow_older` takes
+    the newest readable checkpoint instead (with a warning: they then differ from summary.json's).
+    """
+
+    def __init__(self, directory: RunDirectory, allow_older: bool = False):
         if directory.kind == "reproduction":
             raise SweepError(
                 f"directory: {str(directory.path)!r} is a reproduction; allowed: one of its settings' "
                 "directories"
             )
-        self.directory, self.spec = directory, directory.spec
+        if not isinstance(allow_older, bool):
+            raise SweepError(f"allow_older: got {allow_older!r}, allowed: True or False")
+        self.directory, self.spec, self.allow_older = directory, directory.spec, allow_older
         self._sweep: Sweep | None = None
 
     @property
@@ -89,11 +99,27 @@ class Run:
         return self.directory.curves() if self.directory.finished else self.sweep().result().methods
 
     def sweep(self) -> Sweep:
-        """The sweep at its latest checkpoint (read only; loaded once)."""
+        """The sweep at the checkpoint summary.json names, else at its latest (read only; loaded once)."""
         if self._sweep is None:
             from importjax.io.runner import results_so_far
 
-            result = results_so_far(self.directory)
+            recorded = self.directory.summary().get(CHECKPOINT_FIELD) if self.directory.finished else None
+            try:
+                result = results_so_far(self.directory, recorded)
+            except UnreadableCheckpoint as error:
+                if not self.allow_older:
+                    raise RunDirectoryError(
+                        f"{error.path}: unreadable ({error.why}), the checkpoint of summary.json's results; "
+                        f"allowed: `importjax resume {self.path}` (computes it again), or "
+                        "importjax.load(..., allow_older=True) for the newest readable checkpoint"
+                    ) from None
+                result = results_so_far(self.directory, note=False)
+                if result is not None:
+                    warnings.warn(
+                        f"{error.path}: unreadable ({error.why}); the policies and records are the newest "
+                        "readable checkpoint's, older than summary.json's results",
+                        stacklevel=2,
+                    )
             if result is None:
                 raise RunDirectoryError(
                     f"{self.path}: holds no checkpoint; allowed: a run with one (every chunk saves one)"
@@ -158,6 +184,7 @@ class Run:
         return float(val), float(test)
 
 
-def load(directory: str | Path) -> Run:
-    """The run in `directory` (a sweep's, or one setting of a reproduction), read once."""
-    return Run(RunDirectory.load(Path(directory)))
+def load(directory: str | Path, allow_older: bool = False) -> Run:
+    """The run in `directory` (a sweep's, or one setting of a reproduction), read once; `allow_older`:
+    where the checkpoint its summary.json names is unreadable, read the newest readable one (`Run`)."""
+    return Run(RunDirectory.load(Path(directory)), allow_older)
