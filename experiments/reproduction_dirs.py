@@ -9,6 +9,15 @@ from reproduction_data import FACTS, RESULTS
 
 from importjax.sweeps.spec import SPEC_DEFAULTS
 
+# Methods registered by a script of experiments/, not by importjax: that script runs and re-renders them.
+SCRIPTS = {"import-head-from-informed": "experiments/head_ablation.py"}
+
+
+def program(config: dict | None) -> str:
+    """What runs a directory's commands: `importjax`, or the script that registers one of its methods."""
+    scripts = [SCRIPTS[m] for m in (config or {}).get("methods", []) if m in SCRIPTS]
+    return f"python {scripts[0]}" if scripts else "importjax"
+
 
 def table(header: list[str], rows: list[list[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -25,7 +34,7 @@ def command(directory: str, config: dict | None) -> str:
         return (
             f"`importjax reproduce {config['preset']} --budget {config['budget']} --seeds {config['seeds']}`"
         )
-    parts = ["importjax sweep --env", config["env"]]
+    parts = [program(config), "sweep --env", config["env"]]
     if config.get("env_options"):
         parts += ["--env-option", " ".join(f"{k}={v}" for k, v in config["env_options"].items())]
     parts += ["--methods", " ".join(config["methods"]), "--seeds", str(config["seeds"])]
@@ -60,6 +69,17 @@ def readme(directory: str) -> str:
                     f"{fact.get('committed', '?')}, {fact.get('date', '?')}",
                 ]
             )
+        by_script = {}
+        for path in sorted((RESULTS / directory).rglob("config.json")):
+            name = program(json.loads(path.read_text()))
+            if name != "importjax":
+                by_script.setdefault(name, []).append(f"`{path.parent.relative_to(RESULTS / directory)}`")
+        renders = [f"- `importjax report experiments/results/{directory}/DIR` re-renders `table.md` of DIR"]
+        renders += [
+            f"- `{name} report experiments/results/{directory}/DIR` re-renders `table.md` of a DIR made with "
+            f"a method that script registers: {', '.join(dirs)}"
+            for name, dirs in by_script.items()
+        ]
         head = [
             f"# {directory}",
             "",
@@ -69,7 +89,7 @@ def readme(directory: str) -> str:
             "",
         ]
         return (
-            "\n".join(head + table(["directory", "command", "code", "wall", "committed"], rows)).rstrip()
+            "\n".join(head + table(["directory", "command", "code", "wall", "committed"], rows) + renders)
             + "\n"
         )
     fact = FACTS["runs"][directory]
@@ -85,5 +105,7 @@ def readme(directory: str) -> str:
         f"- Committed in {fact['committed']}, {fact['date']}",
     ]
     if config is not None and (RESULTS / directory / "table.md").exists():
-        lines.append(f"- `importjax report experiments/results/{directory}` re-renders `table.md`")
+        what = " and its settings'" if config["command"] == "reproduce" else ""
+        render = f"`{program(config)} report experiments/results/{directory}`"
+        lines.append(f"- {render} re-renders `table.md`{what}")
     return "\n".join(lines) + "\n"

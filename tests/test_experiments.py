@@ -1,7 +1,9 @@
 """The experiment scripts on a tiny run directory."""
 
 import json
+import re
 import runpy
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -13,9 +15,6 @@ import pytest
 
 from importjax.cli.main import main
 from importjax.io.curves import write_curves
-from importjax.io.directory import RunDirectory
-from importjax.io.report import results_title, table_markdown
-from importjax.paper.reproduction import reproduction_table
 from importjax.sweeps.results import MethodResult
 from importjax.systems.config import HParams, Shape
 from importjax.systems.methods import METHODS
@@ -64,23 +63,53 @@ def test_maze_outcomes_partition_the_test_episodes(tmp_path, monkeypatch, capsys
     assert lines[2].split(" | ")[1:5] == lines[3].split(" | ")[1:5]  # one seed: its row is the mean
 
 
-def test_every_committed_result_renders_its_committed_table(monkeypatch):
-    """What `importjax report` renders from each committed run directory, read in place, is its table.md."""
-    monkeypatch.setitem(METHODS, "import-head-from-informed", None)  # removed again after the test
-    runpy.run_path("experiments/head_ablation.py")  # registers the ablation some committed runs trained
-    rendered = 0
-    for config in sorted(Path("experiments/results").rglob("config.json")):
-        run = RunDirectory.load(config.parent)
-        if run.kind == "reproduction":
-            table = reproduction_table(run)
-        elif run.finished and (run.path / "curves.npz").is_file():
-            summary = run.summary()
-            table = table_markdown({results_title(summary, run.curves(), run.setting): summary})
-        else:
-            continue
-        assert table == (run.path / "table.md").read_text(), run.path
-        rendered += 1
-    assert rendered > 80
+# A README's re-render lines: "- `COMMAND` re-renders `table.md`...", those of a collection's README with
+# DIR for a directory below it, and where they hold for some only, a list of them after a colon.
+RENDERS = re.compile(
+    r"^- `((?:importjax|python experiments/\w+\.py) report experiments/results/\S+)` "
+    r"re-renders `table\.md`(.*)$",
+    re.M,
+)
+
+
+def rerender_command(directory: Path) -> str:
+    """The command that the README nearest to `directory` (its own, else one above) names for it."""
+    readme = next(p / "README.md" for p in [directory, *directory.parents] if (p / "README.md").is_file())
+    name = directory.relative_to(readme.parent).as_posix()
+    candidates = []
+    for command, rest in RENDERS.findall(readme.read_text()):
+        listed = re.findall(r"`([^`]+)`", rest.partition(": ")[2])
+        if not listed or name in listed:
+            candidates.append((bool(listed), command))
+    assert candidates, f"{readme} names no command that re-renders {directory}"
+    return max(candidates)[1].replace("DIR", name)  # a list naming it before the general line
+
+
+def test_every_committed_result_renders_its_committed_table_by_its_readmes_command(tmp_path, monkeypatch):
+    """The command each committed run directory's README names, run on a copy of the results with every
+    table.md removed, writes its committed table.md again."""
+    results = Path("experiments/results")
+    copy = tmp_path / "results"
+    shutil.copytree(results, copy)
+    directories = sorted(c.parent for c in results.rglob("config.json"))
+    for directory in directories:
+        (copy / directory.relative_to(results) / "table.md").unlink()
+    registered = dict(METHODS)
+    for command in dict.fromkeys(rerender_command(d) for d in directories):
+        program, *args = command.replace(str(results), str(copy)).split()
+        try:
+            if program == "importjax":
+                main(args)
+            else:  # python SCRIPT ...: a script registering its own methods, run as its README says
+                monkeypatch.setattr(sys, "argv", args)
+                runpy.run_path(args[0], run_name="__main__")
+        finally:  # what a script registered is gone for the next command
+            METHODS.clear()
+            METHODS.update(registered)
+    for directory in directories:
+        rendered = copy / directory.relative_to(results) / "table.md"
+        assert rendered.read_text() == (directory / "table.md").read_text(), directory
+    assert len(directories) > 150
 
 
 def test_reproduction_md_is_what_its_script_writes():

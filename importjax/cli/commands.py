@@ -27,7 +27,7 @@ from importjax.cli.monitor import Monitor
 from importjax.io.directory import PARTIAL, RunDirectory, check_new, check_resumable, sweep_config
 from importjax.io.files import write_atomic
 from importjax.io.render import render_episodes
-from importjax.io.report import env_title, metrics, plot_curves, results_title, table_markdown, write_results
+from importjax.io.report import env_title, metrics, plot_curves, results_title, run_table, write_results
 from importjax.io.runner import RunOptions, recorded_checkpoint_lost, results_so_far, run_sweep
 from importjax.io.trained import load
 from importjax.paper.presets import PRESETS
@@ -246,8 +246,7 @@ def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
         print((run.path / PARTIAL / "table.md").read_text())
         print(f"results so far in {run.path / PARTIAL}/")
         return
-    summary = run.summary()
-    table = table_markdown({results_title(summary, run.curves(), run.setting): summary})
+    table = run_table(run.summary(), run.curves(), run.setting)
     write_atomic(run.path / "table.md", table)
     print(table)
 

@@ -187,6 +187,11 @@ def results_title(summary: dict[str, Any], methods: dict[str, MethodResult], nam
     return title
 
 
+def run_table(summary: dict[str, Any], methods: dict[str, MethodResult], name: str | None = None) -> str:
+    """A run's table.md, from its summary and records (`name`: a reproduction's setting)."""
+    return table_markdown({results_title(summary, methods, name): summary})
+
+
 def write_results(
     directory: Path, result: SweepResult, name: str | None = None, checkpoint: int | None = None
 ) -> dict[str, Any]:
@@ -199,7 +204,7 @@ def write_results(
         summary[CHECKPOINT_FIELD] = checkpoint
     title = results_title(summary, result.methods, name)
     write_curves(directory / CURVES_FILE, result.methods)
-    write_atomic(directory / "table.md", table_markdown({title: summary}))
+    write_atomic(directory / "table.md", run_table(summary, result.methods, name))
     plot_curves(directory / "curves.png", summary, result.methods, title)
     write_summary(directory / SUMMARY_FILE, summary)  # last: summary.json marks a run finished
     return summary

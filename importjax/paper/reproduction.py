@@ -18,7 +18,7 @@ from importjax.io.directory import (
     sweep_config,
 )
 from importjax.io.files import write_atomic, write_json
-from importjax.io.report import table_markdown
+from importjax.io.report import run_table, table_markdown
 from importjax.io.runner import RunOptions, run_sweep
 from importjax.io.summary import FILE as SUMMARY_FILE
 from importjax.io.summary import read_summary
@@ -119,9 +119,14 @@ def reproduce(
 
 
 def render_reproduction(run: RunDirectory) -> str:
-    """Write and return table.md of a reproduction directory (`reproduction_table`)."""
+    """Write table.md of a reproduction directory (`reproduction_table`) and of its finished settings;
+    returns the reproduction's."""
     table = reproduction_table(run)
     if primary():
+        for setting in (s for s in run.settings() if s.finished):
+            write_atomic(
+                setting.path / "table.md", run_table(setting.summary(), setting.curves(), setting.setting)
+            )
         write_atomic(run.path / "table.md", table)
     return table
 

@@ -23,7 +23,9 @@ class LossInfo(NamedTuple):
     """What an update's rollouts took and showed, beside its loss terms."""
 
     env_steps: jax.Array
-    # Per update: the test-time behaviour's policy entropy, critic loss and training return.
+    # Per update: the training return of the behaviour the method is tested with, and the policy entropy
+    # and critic loss of that behaviour's policy-gradient buffer; TS's behaviour (μ̃ sampled from the
+    # belief) has no policy gradient of its own, so for TS they are π_μ's.
     diagnostics: dict[str, jax.Array]
 
 
