@@ -61,7 +61,11 @@ class PolicyGradient:
     """A2C (advantage = return − V, entropy bonus, critic loss) or REINFORCE (no critic) on a buffer.
 
     Returns are Monte-Carlo (`return_steps` 0), or L-step (`l_step_returns`) under A2C, of the rewards
-    × `reward_scale` (the critic learns values in those units)."""
+    × `reward_scale` (the critic learns values in those units). Every rollout stops at T (the env's
+    `max_steps_in_episode`), and an episode still running there is bootstrapped: step t's return gets
+    γ^(T−t)·V(s_T) added, so under A2C the last ~1/(1−γ) steps of a fixed-horizon family (the bandit,
+    CartPole, Pendulum, HalfCheetah) learn from value past the episode's end, where the paper's
+    objective sums rewards to the episode's end only. REINFORCE's V is 0: no bootstrap."""
 
     action_head: ActionHead
     use_critic: bool
