@@ -261,3 +261,7 @@ def test_merge_runs_pool_selects_over_the_configurations_of_both_runs(order, tmp
 def test_benchmarks_md_is_what_its_script_writes_from_the_log():
     done = subprocess.run([sys.executable, "benchmarks/render.py", "--check"], capture_output=True, text=True)
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_the_readme_stays_under_1200_words():
+    assert len(Path("README.md").read_text().split()) < 1200

@@ -245,3 +245,43 @@ def test_a_policy_is_read_at_the_checkpoint_its_summary_names(run_dir, tmp_path,
     for name in ("summary.json", "curves.npz"):
         assert (damaged / name).read_bytes() == (run_dir / name).read_bytes(), name
     assert importjax.load(damaged).evaluate("import", 0) == recorded
+
+
+def test_a_user_loop_across_gymnax_auto_resets_matches_evaluate(run_dir):
+    run = importjax.load(run_dir)
+    policy = run.policy("import", seed=1)
+    env, params = envs_jax.make("bandit", **TINY_ENV)
+    params = params.replace(split=TEST)
+    episodes, steps = 3, params.max_steps_in_episode
+
+    def play(key):  # one gymnax loop of three episodes: env.step resets the env where one ends
+        key, reset_key = jax.random.split(key)
+        obs, state = env.reset(reset_key, params)
+
+        def step(loop, key):
+            obs, state, carry, prev_action, done = loop
+            act_key, step_key = jax.random.split(key)
+            action, carry = policy.act(act_key, carry, obs, prev_action, done=done)
+            obs, state, reward, terminated, truncated, _ = env.step(step_key, state, action, params)
+            return (obs, state, carry, action, terminated | truncated), (reward, terminated | truncated)
+
+        loop = (obs, state, policy.initial_carry(), policy.first_action(), jnp.asarray(False))
+        _, (rewards, ends) = jax.lax.scan(step, loop, jax.random.split(key, episodes * steps))
+        return rewards.reshape(episodes, steps).sum(1), ends.reshape(episodes, steps)[:, -1]
+
+    returns, ended = (
+        np.asarray(x) for x in jax.jit(jax.vmap(play))(jax.random.split(jax.random.PRNGKey(3), 700))
+    )
+    assert ended.all()  # each episode ended at its last step, so the next one started after an auto-reset
+    recorded = run.evaluate("import", seed=1)[1]
+    for later in returns.T:  # every episode of the loop, those after a reset alike, is a fresh one's
+        error = np.sqrt(later.var() / 100 + later.var() / len(later))
+        assert abs(later.mean() - recorded) < 4 * error, (later.mean(), recorded)
+    # `done` makes the step an episode's first, whatever memory and previous action it is given
+    key, obs = jax.random.PRNGKey(4), jnp.ones(1)
+    stale = jax.tree.map(lambda leaf: leaf + 1.0, policy.initial_carry())
+    fresh = policy.act(key, policy.initial_carry(), obs, policy.first_action())
+    reset = policy.act(key, stale, obs, jnp.asarray(2), done=True)
+    assert all(
+        np.array_equal(a, b) for a, b in zip(jax.tree.leaves(fresh), jax.tree.leaves(reset), strict=True)
+    )

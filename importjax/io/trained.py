@@ -25,10 +25,13 @@ from importjax.systems.rollout import Policy
 class TrainedPolicy:
     """A trained test-time policy acting in one environment at a time: pure, jittable, vmappable.
 
-    In a gymnax loop: `carry, prev = policy.initial_carry(), policy.first_action()`, then per step
-    `action, carry = policy.act(key, carry, obs, prev)`, `prev = action`; the memory starts at an
-    episode's start and is never reset by a task change. `act` draws its action as a training rollout
-    does (the policy's own randoms from one half of `key`, the action's noise from the other).
+    In a gymnax loop: `carry, prev, done = policy.initial_carry(), policy.first_action(), False`, then
+    per step `action, carry = policy.act(key, carry, obs, prev, done=done)`, `prev = action` and, from
+    `env.step`, `done = terminated | truncated`: gymnax's step resets the env at an episode's end, and
+    `done` resets the memory and the previous action with it (a loop that forgets it carries memory
+    into the next episode). The memory is never reset by a task change. `act` draws its action as a
+    training rollout does (the policy's own randoms from one half of `key`, the action's noise from
+    the other).
     """
 
     method: str
@@ -57,9 +60,15 @@ class TrainedPolicy:
         obs: jax.Array,
         prev_action: jax.Array,
         task: jax.Array | None = None,
+        done: jax.Array | bool = False,
     ) -> tuple[jax.Array, Any]:
-        """(the action the env takes, the memory after this step); `task` only for the informed oracle."""
+        """(the action the env takes, the memory after this step); `task` only for the informed oracle;
+        `done`: `obs` starts a new episode (the last step ended one), so `carry` and `prev_action` are
+        an episode's first."""
         key_act, key_sample = jax.random.split(key)
+        done = jnp.asarray(done, bool)
+        carry = jax.tree.map(lambda first, c: jnp.where(done, first, c), self.initial_carry(), carry)
+        prev_action = jnp.where(done, self.first_action(), prev_action)
         task = jnp.zeros(self.task_dim) if task is None else task
         batched = jax.tree.map(lambda leaf: jnp.asarray(leaf)[None], (carry, obs, prev_action, task))
         carry, out = self.behaviour.act(*batched, self.behaviour.draw(key_act, 1))
