@@ -285,3 +285,9 @@ def test_a_user_loop_across_gymnax_auto_resets_matches_evaluate(run_dir):
     assert all(
         np.array_equal(a, b) for a, b in zip(jax.tree.leaves(fresh), jax.tree.leaves(reset), strict=True)
     )
+
+
+def test_the_disk_estimate_is_within_a_quarter_of_what_the_run_wrote(run_dir):
+    from test_resources import check_estimate
+
+    check_estimate(run_dir)  # its checkpoint and curves.npz, IMPORT's, RNN's and UCB's records

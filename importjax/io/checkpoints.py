@@ -14,7 +14,7 @@ import orbax.checkpoint as ocp
 
 from importjax.io.files import MB, RunDirectoryError, free_mb, reason, write_failure
 from importjax.sweeps.distributed import barrier, gather_ints, primary
-from importjax.sweeps.resources import disk_bytes
+from importjax.sweeps.resources import checkpoint_bytes, disk_bytes
 from importjax.sweeps.sweep import Sweep
 
 CHECKPOINTS = "checkpoints"
@@ -36,12 +36,6 @@ def checkpoint_manager(out: Path, max_to_keep: int = 2, read_only: bool = False)
     return ocp.CheckpointManager((Path(out) / CHECKPOINTS).absolute(), options=options)
 
 
-def tree_bytes(tree: Any) -> int:
-    import jax
-
-    return sum(int(leaf.size) * leaf.dtype.itemsize for leaf in jax.tree.leaves(tree))
-
-
 def save_checkpoint(
     manager: ocp.CheckpointManager, chunk: int, sweep: Sweep, in_flight: int | None = None
 ) -> None:
@@ -50,7 +44,7 @@ def save_checkpoint(
     the checkpoint and the space it needs; the earlier checkpoints are left as they are."""
     finish_saving(manager, in_flight)
     states, records = sweep.state_tree()
-    path, needed = Path(manager.directory) / str(chunk), disk_bytes(tree_bytes((states, records)))
+    path, needed = Path(manager.directory) / str(chunk), disk_bytes(checkpoint_bytes(states, records))
     free = min(gather_ints(free_mb(manager.directory)))  # the least of every process
     if free * MB < needed:
         raise write_failure(path, None, needed)

@@ -139,7 +139,7 @@ def check_space(out: Path, needed: int) -> None:
     if free < needed:
         raise WriteError(
             f"--out: {out} has {free / MB:.0f} MB free, the run's first checkpoint and results need about "
-            f"{needed / MB:.1f} MB ({DISK_FACTOR} x its arrays + {DISK_EXTRA // 2**20} MiB); allowed: a "
+            f"{needed / MB:.1f} MB ({DISK_FACTOR} x their estimate + {DISK_EXTRA // 2**20} MiB); allowed: a "
             "file system with that much space"
         )
 

@@ -5,33 +5,64 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 
-from importjax.sweeps.execution import GroupRun
+from importjax.sweeps.execution import GroupRun, padded_size
 from importjax.sweeps.spec import SweepError
 
 GIB = 2**30
 FLOAT_BYTES = 4
 # Temporaries of one update or evaluation per env step and per float of `step_width`: the rollout's
 # arrays, the replay's activations and their gradients. Calibrated against XLA's memory analysis of
-# compiled chunks (bandit, CartPole, Acrobot, Maze2d, Maze3d; `tests/test_resources.py` checks that the
+# compiled chunks (bandit, CartPole, Acrobot, Maze2d, Maze3d; `tests/test_input.py` checks that the
 # estimate stays above it).
 ACTIVATION_FACTOR = 3
-# A checkpoint on disk against its arrays' bytes: Orbax's metadata files, about 12 % over on the bandit
-# (1.59 MB for 1.41 MB of arrays) is within this factor, plus the fixed part for the results files
-# (curves.png, table.md, summary.json).
+# A run's files against what they hold: `DISK_FACTOR` over the estimate below (`files_bytes`), plus the
+# fixed part for the results files that hold no records (curves.png, table.md, summary.json).
 DISK_FACTOR = 1.25
 DISK_EXTRA = 2**20
-RECORD_BYTES = 13  # one evaluation of one run: env steps, two returns (4 bytes each) and a valid flag
+# Orbax's bytes of a checkpoint beside its arrays' own, fitted to the bandit's (UCB's and TS's; within
+# 25 % for every method: `tests/test_resources.py`): per device array (states) its entries in the item's _METADATA,
+# _sharding and array_metadatas files and its tensorstore chunk, which grow with its key path; per host
+# array (records) and per item and checkpoint, a fixed part. Tensorstore compresses the arrays, so a
+# large run's checkpoint is smaller than this.
+STATE_ARRAY_FILE_BYTES, STATE_PATH_CHAR_BYTES = 780, 9
+RECORD_ARRAY_FILE_BYTES, CHECKPOINT_FILE_BYTES = 440, 1100 + 740
+NPZ_ARRAY_FILE_BYTES = 256  # curves.npz: a zip entry's two headers and the .npy header, per array
+
+
+def _bytes(tree: Any) -> int:
+    return sum(math.prod(leaf.shape) * jnp.dtype(leaf.dtype).itemsize for leaf in jax.tree.leaves(tree))
+
+
+def checkpoint_bytes(states: Any, records: Any) -> int:
+    """Disk bytes of a checkpoint of `states` (device arrays) and `records` (host arrays), as
+    `Sweep.state_tree` gives them, arrays or their shapes (`jax.ShapeDtypeStruct`): their bytes and
+    Orbax's."""
+    paths = jax.tree_util.tree_flatten_with_path(states)[0]
+    return (
+        _bytes((states, records))
+        + sum(STATE_ARRAY_FILE_BYTES + STATE_PATH_CHAR_BYTES * len(jax.tree_util.keystr(p)) for p, _ in paths)
+        + RECORD_ARRAY_FILE_BYTES * len(jax.tree.leaves(records))
+        + CHECKPOINT_FILE_BYTES
+    )
+
+
+def _one_run(run: GroupRun) -> tuple[Any, Any]:
+    """The shapes of one run's train state and of the record of one of its evaluations, traced."""
+    hparams = jax.tree.map(lambda leaf: leaf[0], run.hparams)
+    state = jax.eval_shape(run.trainer.init, jax.random.PRNGKey(0), hparams)
+    record = jax.eval_shape(lambda s: run.trainer.chunk(s, hparams, 1)[1], state)
+    return state, record
 
 
 def state_bytes(run: GroupRun) -> int:
     """Bytes of one run's train state (parameters, optimiser state, best parameters), traced, not built."""
     hparams = jax.tree.map(lambda leaf: leaf[0], run.hparams)
-    shapes = jax.eval_shape(run.trainer.init, jax.random.PRNGKey(0), hparams)
-    return sum(math.prod(leaf.shape) * jnp.dtype(leaf.dtype).itemsize for leaf in jax.tree.leaves(shapes))
+    return _bytes(jax.eval_shape(run.trainer.init, jax.random.PRNGKey(0), hparams))
 
 
 def step_width(run: GroupRun) -> int:
@@ -67,26 +98,53 @@ def estimate_bytes(runs: list[GroupRun], concurrent_groups: int) -> int:
     return resident + sum(chunks[:concurrent_groups])
 
 
-def record_bytes(run: GroupRun) -> int:
-    """Bytes of a group's evaluation records at the end of its budget (every run evaluates after each
-    `eval_every` updates, and once more where its budget ends)."""
+def _ceil(a: int, b: int) -> int:
+    return -(-a // b)
+
+
+def evaluations(run: GroupRun) -> int:
+    """The evaluations a group's records hold at the end of its budget: whole chunks of evaluations, one
+    every `eval_every` updates (an update counting at most M × T env steps)."""
     trainer = run.trainer
-    steps_per_update = trainer.method.shape.episodes_per_update * trainer.method.problem.num_steps
-    updates = -(-trainer.total_env_steps // steps_per_update) if trainer.method.learns else 1
-    return run.num_runs * RECORD_BYTES * (updates // trainer.eval_every + 2)
+    if not trainer.method.learns:
+        return run.evals_per_chunk
+    updates = _ceil(
+        trainer.total_env_steps, trainer.method.shape.episodes_per_update * trainer.method.problem.num_steps
+    )
+    return _ceil(_ceil(updates, trainer.eval_every), run.evals_per_chunk) * run.evals_per_chunk
 
 
-def disk_bytes(arrays: int) -> int:
-    """Disk bytes a checkpoint (or results file) of `arrays` bytes of arrays needs: `DISK_FACTOR` times
-    them plus `DISK_EXTRA`."""
-    return int(DISK_FACTOR * arrays) + DISK_EXTRA
+def _at_end(run: GroupRun) -> tuple[Any, Any, int]:
+    """A group's states and records at the end of its budget, traced (`jax.eval_shape`) on the padded run
+    axis, and the bytes of its records in curves.npz."""
+    state, record = _one_run(run)
+    rows, count = padded_size(run.num_runs), evaluations(run)
+    states = jax.tree.map(lambda leaf: jax.ShapeDtypeStruct((rows, *leaf.shape), leaf.dtype), state)
+    records = jax.tree.map(lambda leaf: jax.ShapeDtypeStruct((rows, count), leaf.dtype), record)
+    arrays = len(jax.tree.leaves(record)) + 3  # and the configurations, diverged flags, thinning
+    return states, records._asdict(), run.num_runs * count * _bytes(record) + NPZ_ARRAY_FILE_BYTES * arrays
+
+
+def files_bytes(runs: list[GroupRun]) -> int:
+    """Disk bytes of a run's checkpoint at the end of its budget (its real tree: every group's states and
+    records, keyed as `Sweep.state_tree` keys them) and of its curves.npz."""
+    ends = [_at_end(run) for run in runs]
+    keys = [f"{i}-{run.trainer.method.name}" for i, run in enumerate(runs)]
+    states = {key: end[0] for key, end in zip(keys, ends, strict=True)}
+    records = {key: end[1] for key, end in zip(keys, ends, strict=True)}
+    return checkpoint_bytes(states, records) + sum(end[2] for end in ends)
+
+
+def disk_bytes(estimate: int) -> int:
+    """Disk bytes to ask for files estimated at `estimate` bytes: `DISK_FACTOR` times them plus
+    `DISK_EXTRA`."""
+    return int(DISK_FACTOR * estimate) + DISK_EXTRA
 
 
 def first_files_bytes(runs: list[GroupRun]) -> int:
-    """Disk bytes of a run's first checkpoint and its results: every run's state and its records at
-    the end of its budget, which a checkpoint and curves.npz each hold (`disk_bytes`)."""
-    records = sum(record_bytes(run) for run in runs)
-    return disk_bytes(sum(run.num_runs * state_bytes(run) for run in runs) + 2 * records)
+    """Disk bytes a new run asks for: its checkpoint (at the end of its budget) and results (`disk_bytes`
+    of `files_bytes`)."""
+    return disk_bytes(files_bytes(runs))
 
 
 UNLIMITED = 2**62  # cgroup v1 reports no limit as a number near 2**63
