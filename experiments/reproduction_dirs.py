@@ -77,7 +77,7 @@ def readme(directory: str) -> str:
         renders = [f"- `importjax report experiments/results/{directory}/DIR` re-renders `table.md` of DIR"]
         renders += [
             f"- `{name} report experiments/results/{directory}/DIR` re-renders `table.md` of a DIR made with "
-            f"a method that script registers: {', '.join(dirs)}"
+            f"a method that script registers, not importjax: {', '.join(dirs)}"
             for name, dirs in by_script.items()
         ]
         head = [
@@ -106,6 +106,9 @@ def readme(directory: str) -> str:
     ]
     if config is not None and (RESULTS / directory / "table.md").exists():
         what = " and its settings'" if config["command"] == "reproduce" else ""
+        outside = [f"`{m}`" for m in config.get("methods", []) if m in SCRIPTS]
+        if outside:  # `importjax report` does not know a script's method
+            what = f" ({', '.join(outside)}: a method that script registers, not importjax)"
         render = f"`{program(config)} report experiments/results/{directory}`"
         lines.append(f"- {render} re-renders `table.md`{what}")
     return "\n".join(lines) + "\n"
