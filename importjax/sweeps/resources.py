@@ -25,10 +25,10 @@ ACTIVATION_FACTOR = 3
 DISK_FACTOR = 1.25
 DISK_EXTRA = 2**20
 # Orbax's bytes of a checkpoint beside its arrays' own, fitted to the bandit's (UCB's and TS's; within
-# 25 % for every method: `tests/test_resources.py`): per device array (states) its entries in the item's _METADATA,
-# _sharding and array_metadatas files and its tensorstore chunk, which grow with its key path; per host
-# array (records) and per item and checkpoint, a fixed part. Tensorstore compresses the arrays, so a
-# large run's checkpoint is smaller than this.
+# 25 % for every method: `tests/test_resources.py`): per device array (states) its entries in the
+# item's _METADATA, _sharding and array_metadatas files and its tensorstore chunk, which grow with its
+# key path; per host array (records) and per item and checkpoint, a fixed part. Tensorstore compresses
+# the arrays, so a large run's checkpoint is smaller than this.
 STATE_ARRAY_FILE_BYTES, STATE_PATH_CHAR_BYTES = 780, 9
 RECORD_ARRAY_FILE_BYTES, CHECKPOINT_FILE_BYTES = 440, 1100 + 740
 NPZ_ARRAY_FILE_BYTES = 256  # curves.npz: a zip entry's two headers and the .npy header, per array
