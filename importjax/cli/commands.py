@@ -37,11 +37,11 @@ from importjax.io.report import (
     plot_curves,
     plot_intervals,
     results_title,
+    run_table,
     selected_cells,
-    table_markdown,
     write_results,
 )
-from importjax.io.runner import RunOptions, results_so_far, run_sweep
+from importjax.io.runner import RunOptions, recorded_checkpoint_lost, results_so_far, run_sweep
 from importjax.io.trained import load
 from importjax.paper.presets import PRESETS
 from importjax.paper.reproduction import Reproduction, render_reproduction
@@ -217,7 +217,8 @@ def resume(
     group: Group = GroupFlags(),
 ) -> None:
     """Continue an interrupted `sweep` or `reproduce` in DIRECTORY from its latest checkpoint, with the
-    settings in its config.json (the same as repeating the original command with --resume).
+    settings in its config.json (the same as repeating the original command with --resume); a finished
+    sweep whose summary.json names an unreadable checkpoint computes it again from its newest readable one.
 
     Args:
         directory: the run (or reproduction) directory.
@@ -232,7 +233,7 @@ def resume(
         _reproduce(Reproduction.of(saved), saved.path, True, run)
         return
     extension = None if total_env_steps is None else saved.extended(total_env_steps)
-    if extension is None and saved.finished:
+    if extension is None and saved.finished and not recorded_checkpoint_lost(saved):
         raise SweepError(
             f"directory: {str(directory)!r} has finished (summary.json); allowed: an unfinished run"
         )
@@ -263,7 +264,7 @@ def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
         return
     summary, curves = run.summary(), run.curves()
     title = results_title(summary, curves, run.setting)
-    table = table_markdown({title: summary})
+    table = run_table(summary, curves, run.setting)
     write_atomic(run.path / "table.md", table)
     print(table)
     if has_intervals(curves):  # from MIN_SEEDS seeds: each cell's interval and the verdicts

@@ -12,9 +12,11 @@ from typing import Any
 
 from importjax.errors import WriteError
 from importjax.io.checkpoints import (
+    UnreadableCheckpoint,
     checkpoint_manager,
     finish_saving,
     restore_latest,
+    restore_step,
     save_checkpoint,
 )
 from importjax.io.directory import (
@@ -28,6 +30,7 @@ from importjax.io.directory import (
 )
 from importjax.io.files import MB, free_mb, write_json
 from importjax.io.report import write_results
+from importjax.io.summary import CHECKPOINT_FIELD
 from importjax.sweeps.backend import Watchdog, stall_seconds
 from importjax.sweeps.distributed import (
     PeerWatch,
@@ -126,7 +129,7 @@ def run_sweep(
                     manager.close()
         result = sweep.result()
         if primary():
-            write_results(out, result, options.title)
+            write_results(out, result, options.title, checkpoint=chunk)
         return result
 
 
@@ -137,7 +140,7 @@ def check_space(out: Path, needed: int) -> None:
     if free < needed:
         raise WriteError(
             f"--out: {out} has {free / MB:.0f} MB free, the run's first checkpoint and results need about "
-            f"{needed / MB:.1f} MB ({DISK_FACTOR} x its arrays + {DISK_EXTRA // 2**20} MiB); allowed: a "
+            f"{needed / MB:.1f} MB ({DISK_FACTOR} x their estimate + {DISK_EXTRA // 2**20} MiB); allowed: a "
             "file system with that much space"
         )
 
@@ -157,8 +160,9 @@ def _extend(sweep: Sweep, out: Path, extension: dict[str, Any]) -> None:
             )
 
 
-def results_so_far(run: RunDirectory) -> SweepResult | None:
-    """An unfinished sweep's results at its latest checkpoint (read only), or None without one.
+def results_so_far(run: RunDirectory, at: int | None = None, note: bool = True) -> SweepResult | None:
+    """A sweep's results at its latest checkpoint (read only), or at checkpoint `at` (`UnreadableCheckpoint`
+    if it cannot be read), or None without a checkpoint; `note`: say which newer ones were unreadable.
 
     A run made on N devices (a process group's included) is read on N devices."""
     run.check_devices()
@@ -168,9 +172,25 @@ def results_so_far(run: RunDirectory) -> SweepResult | None:
         return None
     sweep.start()
     try:
-        return sweep.result() if restore_latest(manager, sweep) else None
+        if at is not None:
+            restore_step(manager, sweep, at)
+            return sweep.result()
+        return sweep.result() if restore_latest(manager, sweep, note=note) else None
     finally:
         manager.close()
+
+
+def recorded_checkpoint_lost(run: RunDirectory) -> bool:
+    """Whether a finished run's summary.json names a checkpoint that cannot be read (then `importjax
+    resume` computes it again from the newest readable one)."""
+    at = run.summary().get(CHECKPOINT_FIELD) if run.finished else None
+    if at is None:
+        return False
+    try:
+        results_so_far(run, at)
+    except UnreadableCheckpoint:
+        return True
+    return False
 
 
 def sweep(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +11,9 @@ import jax
 import jax.numpy as jnp
 
 from importjax.errors import RunDirectoryError, SweepError
+from importjax.io.checkpoints import UnreadableCheckpoint
 from importjax.io.directory import RunDirectory
+from importjax.io.summary import CHECKPOINT_FIELD
 from importjax.networks.actions import ActionHead
 from importjax.sweeps.results import MethodResult, config_label
 from importjax.sweeps.sweep import Sweep
@@ -21,10 +24,13 @@ from importjax.systems.rollout import Policy
 class TrainedPolicy:
     """A trained test-time policy acting in one environment at a time: pure, jittable, vmappable.
 
-    In a gymnax loop: `carry, prev = policy.initial_carry(), policy.first_action()`, then per step
-    `action, carry = policy.act(key, carry, obs, prev)`, `prev = action`; the memory starts at an
-    episode's start and is never reset by a task change. `act` draws its action as a training rollout
-    does (the policy's own randoms from one half of `key`, the action's noise from the other).
+    In a gymnax loop: `carry, prev, done = policy.initial_carry(), policy.first_action(), False`, then
+    per step `action, carry = policy.act(key, carry, obs, prev, done=done)`, `prev = action` and, from
+    `env.step`, `done = terminated | truncated`: gymnax's step resets the env at an episode's end, and
+    `done` resets the memory and the previous action with it (a loop that forgets it carries memory
+    into the next episode). The memory is never reset by a task change. `act` draws its action as a
+    training rollout does (the policy's own randoms from one half of `key`, the action's noise from
+    the other).
     """
 
     method: str
@@ -53,9 +59,15 @@ class TrainedPolicy:
         obs: jax.Array,
         prev_action: jax.Array,
         task: jax.Array | None = None,
+        done: jax.Array | bool = False,
     ) -> tuple[jax.Array, Any]:
-        """(the action the env takes, the memory after this step); `task` only for the informed oracle."""
+        """(the action the env takes, the memory after this step); `task` only for the informed oracle;
+        `done`: `obs` starts a new episode (the last step ended one), so `carry` and `prev_action` are
+        an episode's first."""
         key_act, key_sample = jax.random.split(key)
+        done = jnp.asarray(done, bool)
+        carry = jax.tree.map(lambda first, c: jnp.where(done, first, c), self.initial_carry(), carry)
+        prev_action = jnp.where(done, self.first_action(), prev_action)
         task = jnp.zeros(self.task_dim) if task is None else task
         batched = jax.tree.map(lambda leaf: jnp.asarray(leaf)[None], (carry, obs, prev_action, task))
         carry, out = self.behaviour.act(*batched, self.behaviour.draw(key_act, 1))
@@ -64,15 +76,22 @@ class TrainedPolicy:
 
 
 class Run:
-    """A run directory with what it trained: `spec`, `summary()`, `curves()`, and `policy(...)`."""
+    """A run directory with what it trained: `spec`, `summary()`, `curves()`, and `policy(...)`.
 
-    def __init__(self, directory: RunDirectory):
+    A finished run's policies and records are read at the checkpoint its summary.json names, so they
+    are the ones it reports; where that one is unreadable they are refused, unless `allow_older` takes
+    the newest readable checkpoint instead (with a warning: they then differ from summary.json's).
+    """
+
+    def __init__(self, directory: RunDirectory, allow_older: bool = False):
         if directory.kind == "reproduction":
             raise SweepError(
                 f"directory: {str(directory.path)!r} is a reproduction; allowed: one of its settings' "
                 "directories"
             )
-        self.directory, self.spec = directory, directory.spec
+        if not isinstance(allow_older, bool):
+            raise SweepError(f"allow_older: got {allow_older!r}, allowed: True or False")
+        self.directory, self.spec, self.allow_older = directory, directory.spec, allow_older
         self._sweep: Sweep | None = None
 
     @property
@@ -88,11 +107,27 @@ class Run:
         return self.directory.curves() if self.directory.finished else self.sweep().result().methods
 
     def sweep(self) -> Sweep:
-        """The sweep at its latest checkpoint (read only; loaded once)."""
+        """The sweep at the checkpoint summary.json names, else at its latest (read only; loaded once)."""
         if self._sweep is None:
             from importjax.io.runner import results_so_far
 
-            result = results_so_far(self.directory)
+            recorded = self.directory.summary().get(CHECKPOINT_FIELD) if self.directory.finished else None
+            try:
+                result = results_so_far(self.directory, recorded)
+            except UnreadableCheckpoint as error:
+                if not self.allow_older:
+                    raise RunDirectoryError(
+                        f"{error.path}: unreadable ({error.why}), the checkpoint of summary.json's results; "
+                        f"allowed: `importjax resume {self.path}` (computes it again), or "
+                        "importjax.load(..., allow_older=True) for the newest readable checkpoint"
+                    ) from None
+                result = results_so_far(self.directory, note=False)
+                if result is not None:
+                    warnings.warn(
+                        f"{error.path}: unreadable ({error.why}); the policies and records are the newest "
+                        "readable checkpoint's, older than summary.json's results",
+                        stacklevel=2,
+                    )
             if result is None:
                 raise RunDirectoryError(
                     f"{self.path}: holds no checkpoint; allowed: a run with one (every chunk saves one)"
@@ -157,6 +192,7 @@ class Run:
         return float(val), float(test)
 
 
-def load(directory: str | Path) -> Run:
-    """The run in `directory` (a sweep's, or one setting of a reproduction), read once."""
-    return Run(RunDirectory.load(Path(directory)))
+def load(directory: str | Path, allow_older: bool = False) -> Run:
+    """The run in `directory` (a sweep's, or one setting of a reproduction), read once; `allow_older`:
+    where the checkpoint its summary.json names is unreadable, read the newest readable one (`Run`)."""
+    return Run(RunDirectory.load(Path(directory)), allow_older)
