@@ -226,6 +226,7 @@ def test_a_spec_file_is_what_dump_config_prints(tmp_path, capsys):
 def test_a_policy_is_read_at_the_checkpoint_its_summary_names(run_dir, tmp_path, capsys):
     damaged = tmp_path / "run"
     shutil.copytree(run_dir, damaged)
+    (damaged / "policies.npz").unlink()  # the policies then come from the checkpoints
     summary = json.loads((damaged / "summary.json").read_text())
     newest = damaged / "checkpoints" / str(summary["checkpoint"])
     assert newest.is_dir() and summary["checkpoint"] == max(
@@ -242,7 +243,7 @@ def test_a_policy_is_read_at_the_checkpoint_its_summary_names(run_dir, tmp_path,
     assert older != recorded  # the previous checkpoint's best parameters, not those summary.json reports
     assert "resuming" not in capsys.readouterr().err  # reading resumes nothing
     main(["resume", str(damaged), "--quiet"])  # computes the damaged checkpoint again
-    for name in ("summary.json", "curves.npz"):
+    for name in ("summary.json", "curves.npz", "policies.npz"):
         assert (damaged / name).read_bytes() == (run_dir / name).read_bytes(), name
     assert importjax.load(damaged).evaluate("import", 0) == recorded
 
@@ -291,3 +292,20 @@ def test_the_disk_estimate_is_within_a_quarter_of_what_the_run_wrote(run_dir):
     from test_resources import check_estimate
 
     check_estimate(run_dir)  # its checkpoint and curves.npz, IMPORT's, RNN's and UCB's records
+
+
+def test_the_selected_policies_load_from_policies_npz_without_checkpoints(run_dir, tmp_path):
+    shipped = tmp_path / "run"
+    shutil.copytree(run_dir, shipped)
+    shutil.rmtree(shipped / "checkpoints")  # as committed results are: no checkpoint
+    run, recorded = importjax.load(shipped), importjax.load(run_dir)
+    for method in ("import", "rnn", "ucb"):
+        for seed in range(2):
+            assert run.evaluate(method, seed) == recorded.evaluate(method, seed)
+    policy = run.policy("import", seed=1, config=0)  # the selected configuration by its index
+    assert policy.config == recorded.policy("import", seed=1).config
+    with pytest.raises(importjax.SweepError, match="^seed: got 2, allowed: 0..1$"):
+        run.policy("import", seed=2)
+    (shipped / "policies.npz").write_bytes(b"not an npz")
+    with pytest.raises(importjax.SweepError, match="policies.npz: unreadable for import seed 0"):
+        run.policy("import")

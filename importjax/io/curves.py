@@ -16,14 +16,13 @@ with its steps stored once. A zip of deflated .npy files (numpy's npz), read by 
 
 from __future__ import annotations
 
-import io
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from importjax.errors import RunDirectoryError
-from importjax.io.files import reason, write_atomic
+from importjax.io.files import npz_bytes, reason, write_atomic
 from importjax.sweeps.results import MethodResult, config_label, parse_config_label
 
 FILE = "curves.npz"
@@ -78,15 +77,7 @@ def curves_bytes(methods: dict[str, MethodResult]) -> bytes:
         for field, array in packed(result).items():
             arrays[f"{name}.{field}"] = array
         arrays[f"{name}.diverged"] = np.asarray(result.diverged, bool)
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-        for key, array in arrays.items():
-            # A fixed timestamp: the same records give the same bytes (np.savez stamps the time).
-            entry = zipfile.ZipInfo(f"{key}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            entry.compress_type = zipfile.ZIP_DEFLATED
-            with archive.open(entry, "w") as file:
-                np.lib.format.write_array(file, array, allow_pickle=False)
-    return buffer.getvalue()
+    return npz_bytes(arrays)
 
 
 def write_curves(path: Path, methods: dict[str, MethodResult]) -> None:

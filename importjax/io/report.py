@@ -8,11 +8,14 @@ import io
 from pathlib import Path
 from typing import Any
 
+import jax
 import numpy as np
 
 from importjax.io.curves import FILE as CURVES_FILE
 from importjax.io.curves import write_curves
 from importjax.io.files import write_atomic
+from importjax.io.policies import FILE as POLICIES_FILE
+from importjax.io.policies import write_policies
 from importjax.io.summary import CHECKPOINT_FIELD, write_summary
 from importjax.io.summary import FILE as SUMMARY_FILE
 from importjax.sweeps.intervals import (
@@ -274,8 +277,9 @@ def run_table(summary: dict[str, Any], methods: dict[str, MethodResult], name: s
 def write_results(
     directory: Path, result: SweepResult, name: str | None = None, checkpoint: int | None = None
 ) -> dict[str, Any]:
-    """curves.npz, table.md, curves.png and summary.json of a sweep's results; returns the summary.
-    `checkpoint`: the checkpoint holding them (its chunk count), recorded in summary.json."""
+    """curves.npz, table.md, curves.png, policies.npz (of a run in this process) and summary.json of a
+    sweep's results; returns the summary. `checkpoint`: the checkpoint holding them (its chunk
+    count), recorded in summary.json."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     summary = result.summary()
@@ -289,6 +293,10 @@ def write_results(
         write_atomic(directory / INTERVALS_FILE, intervals_markdown(cells, title))
         plot_intervals(directory / "intervals.png", cells, title)
     plot_curves(directory / "curves.png", summary, result.methods, title)
+    if (
+        result.sweep is not None and jax.process_count() == 1
+    ):  # a group's parameters are spread over processes
+        write_policies(directory / POLICIES_FILE, result)
     write_summary(directory / SUMMARY_FILE, summary)  # last: summary.json marks a run finished
     return summary
 

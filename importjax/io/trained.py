@@ -13,6 +13,8 @@ import jax.numpy as jnp
 from importjax.errors import RunDirectoryError, SweepError
 from importjax.io.checkpoints import UnreadableCheckpoint
 from importjax.io.directory import RunDirectory
+from importjax.io.policies import FILE as POLICIES_FILE
+from importjax.io.policies import read_params
 from importjax.io.summary import CHECKPOINT_FIELD
 from importjax.networks.actions import ActionHead
 from importjax.sweeps.results import MethodResult, config_label
@@ -93,6 +95,7 @@ class Run:
             raise SweepError(f"allow_older: got {allow_older!r}, allowed: True or False")
         self.directory, self.spec, self.allow_older = directory, directory.spec, allow_older
         self._sweep: Sweep | None = None
+        self._planned: Sweep | None = None  # the spec's plan, for policies.npz
 
     @property
     def path(self) -> Path:
@@ -156,6 +159,39 @@ class Run:
             f"{', '.join(labels)}"
         )
 
+    def _shipped(self, method: str, seed: int, config: str | int | dict[str, Any]):
+        """(group run, row, parameters, configuration index) from policies.npz, where the run finished,
+        wrote one and `config` is the selected configuration; else None (read from a checkpoint)."""
+        file = self.path / POLICIES_FILE
+        entry = self.summary()["methods"].get(method) if self.directory.finished else None
+        if entry is None or entry["best_config"] is None or not file.is_file():
+            return None
+        if self._planned is None:
+            self._planned = Sweep.create(self.spec, check_memory=False)  # planned only: nothing restored
+        labels = [config_label(c) for c in self._planned.plans[method].configs]
+        selected = labels.index(config_label(entry["best_config"]))
+        chosen = (
+            config == "selected"
+            or (isinstance(config, dict) and config_label(config) == labels[selected])
+            or (isinstance(config, int) and not isinstance(config, bool) and config == selected)
+        )
+        if not chosen:
+            return None
+        if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < self.spec.seeds:
+            raise SweepError(f"seed: got {seed!r}, allowed: 0..{self.spec.seeds - 1}")
+        run = next(r for r in self._planned.runs[method] if selected in r.group.config_indices)
+        like = jax.eval_shape(run.trainer.method.init, jax.random.PRNGKey(0))
+        params = read_params(file, method, seed, like)
+        return run, run.group.config_indices.index(selected) * run.num_seeds + seed, params, selected
+
+    def _params(self, method: str, seed: int, config: str | int | dict[str, Any]):
+        """(group run, row, best parameters, configuration index) of (method, configuration, seed)."""
+        shipped = self._shipped(method, seed, config) if method in self.spec.methods else None
+        if shipped is not None:
+            return shipped
+        run, row, index = self._row(method, seed, config)
+        return run, row, jax.tree.map(lambda leaf: leaf[row], run.state.best_params), index
+
     def _row(self, method: str, seed: int, config: str | int | dict[str, Any]):
         """The group run that trained (method, config, seed) and its row on the run axis."""
         index = self.config_index(method, config)
@@ -167,14 +203,13 @@ class Run:
     def policy(
         self, method: str, seed: int = 0, config: str | int | dict[str, Any] = "selected"
     ) -> TrainedPolicy:
-        """The test-time policy of (method, configuration, seed) at its best validation evaluation."""
-        run, row, index = self._row(method, seed, config)
-        params, hparams = (
-            jax.tree.map(lambda leaf: leaf[row], tree) for tree in (run.state.best_params, run.host_hparams)
-        )
+        """The test-time policy of (method, configuration, seed) at its best validation evaluation: the
+        selected configuration's from policies.npz where the run wrote one, else from its checkpoint."""
+        run, row, params, index = self._params(method, seed, config)
+        hparams = jax.tree.map(lambda leaf: leaf[row], run.host_hparams)
         trained = run.trainer.method
         problem = trained.problem
-        shown = self.sweep().plans[method].configs[index]
+        shown = (self._planned or self.sweep()).plans[method].configs[index]
         behaviour = trained.test_policy(params, hparams)
         return TrainedPolicy(method, dict(shown), seed, behaviour, problem.action_head, problem.task_dim)
 
@@ -183,11 +218,9 @@ class Run:
     ) -> tuple[float, float]:
         """(validation, test) return of the policy `policy(...)` gives, on the run's own evaluation
         episodes (its fixed evaluation key): at the best validation evaluation, what the run recorded."""
-        run, row, _ = self._row(method, seed, config)
-        params, hparams, key = (
-            jax.tree.map(lambda leaf: leaf[row], tree)
-            for tree in (run.state.best_params, run.host_hparams, run.state.eval_key)
-        )
+        run, row, params, _ = self._params(method, seed, config)
+        hparams = jax.tree.map(lambda leaf: leaf[row], run.host_hparams)
+        key = run.trainer.init(jax.numpy.asarray(run.keys[row]), hparams).eval_key  # the run's own
         val, test = jax.jit(run.trainer.evaluate)(params, hparams, key)
         return float(val), float(test)
 
