@@ -46,7 +46,16 @@ def register(
     unless a sweep says otherwise (importjax reads `belief_kind`, `algorithm`, `hidden_size`,
     `task_embedding_size`)."""
     if not (isinstance(environment_class, type) and issubclass(environment_class, TaskEnvironment)):
-        raise TaskOptionError(f"env: {environment_class!r} for {name!r}; allowed: a TaskEnvironment subclass")
+        what = type(environment_class).__name__ if not isinstance(environment_class, type) else "class"
+        raise TaskOptionError(
+            f"env: {name!r} is a {what} ({getattr(environment_class, '__name__', '?')}), not a "
+            "TaskEnvironment; allowed: a TaskEnvironment subclass"
+        )
+    if not hasattr(environment_class, "params_type"):  # what every family defines; the base does not
+        raise TaskOptionError(
+            f"env: {name!r} is {environment_class.__name__}, which defines no params_type; allowed: a "
+            "TaskEnvironment subclass that defines one (a family)"
+        )
     if FAMILIES.get(name, environment_class) is not environment_class:
         raise TaskOptionError(f"env: {name!r} is {FAMILIES[name].__name__}'s name; allowed: a new name")
     FAMILIES[name] = environment_class
@@ -68,6 +77,8 @@ def family(name: str) -> type[TaskEnvironment]:
         elif ":" in name:
             module, _, attribute = name.partition(":")
             try:
+                if not module or module.startswith(".") or not attribute.isidentifier():
+                    raise ImportError("not an absolute module and a class name")
                 cls = getattr(importlib.import_module(module), attribute)
             except (ImportError, AttributeError) as error:
                 raise TaskOptionError(

@@ -305,7 +305,7 @@ def rollout(
         out: the file (default DIRECTORY/rollout-METHOD-seedS, with the family's suffix).
     """
     run = load(directory)
-    chosen: str | int = int(config) if config.isdigit() else config
+    chosen: str | int = int(config) if config.removeprefix("-").isdigit() else config
     policy = run.policy(method, seed, chosen)
     env, params = envs_jax.make(run.spec.env, **run.spec.env_options)
     params = params.replace(split=split_index(split))

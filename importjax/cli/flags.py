@@ -11,6 +11,7 @@ from typing import Annotated, Any
 
 import tyro
 
+from envs_jax.domains import DomainError
 from importjax.sweeps.spec import SPEC_DEFAULTS, SweepError, SweepSpec
 
 LIST_FLAGS = ("--methods", "--grid", "--env-option")  # flags taking several values
@@ -94,30 +95,39 @@ def one_line(usage_error: str) -> str:
 def read_spec_file(path: Path) -> dict[str, Any]:
     """A sweep spec's fields from a .json, .toml or .yaml file, or one line naming the file."""
     suffix = path.suffix.lower()
+    if suffix not in (".json", ".toml", ".yaml", ".yml"):
+        raise SweepError(f"--config: got {str(path)!r}, allowed: a .json, .toml or .yaml file")
+    if suffix in (".yaml", ".yml"):
+        try:
+            import yaml
+        except ImportError:
+            raise SweepError(
+                f"--config: {path} is YAML; allowed: pip install pyyaml, or a .json or .toml"
+            ) from None
+        parse, errors = yaml.safe_load, yaml.YAMLError
+    else:
+        parse, errors = (json.loads if suffix == ".json" else tomllib.loads), ValueError
     try:
-        text = path.read_text()
-        if suffix == ".json":
-            document = json.loads(text)
-        elif suffix == ".toml":
-            document = tomllib.loads(text)
-        elif suffix in (".yaml", ".yml"):
-            try:
-                import yaml
-            except ImportError:
-                raise SweepError(
-                    f"--config: {path} is YAML; allowed: pip install pyyaml, or a .json or .toml"
-                ) from None
-            document = yaml.safe_load(text)
-        else:
-            raise SweepError(f"--config: got {str(path)!r}, allowed: a .json, .toml or .yaml file")
-    except (OSError, UnicodeDecodeError, ValueError) as error:  # the parsers' errors are ValueErrors
-        text = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise SweepError(f"--config: {path}: unreadable ({text}); allowed: a sweep spec file") from None
+        document = parse(path.read_text())
+    except (OSError, UnicodeDecodeError, errors) as error:
+        raise SweepError(
+            f"--config: {path}: unreadable ({_first_line(error)}); allowed: a sweep spec file"
+        ) from None
     if not isinstance(document, dict):
         raise SweepError(
             f"--config: {path} holds a {type(document).__name__}; allowed: a table of spec fields"
         )
     return document
+
+
+def _first_line(error: BaseException) -> str:
+    """A reader's or parser's error in one line (YAML's says what and where on lines of their own)."""
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror
+    mark = getattr(error, "problem_mark", None)
+    if mark is not None:
+        return f"{getattr(error, 'problem', None) or type(error).__name__} at line {mark.line + 1}"
+    return str(error).splitlines()[0] if str(error) else type(error).__name__
 
 
 def spec_from_file(path: Path, flags: dict[str, Any]) -> SweepSpec:
@@ -127,7 +137,10 @@ def spec_from_file(path: Path, flags: dict[str, Any]) -> SweepSpec:
         flag = "--" + given[0].replace("_", "-").replace("env-options", "env-option")
         raise SweepError(f"--config: given with {flag}; allowed: the spec in the file, or flags alone")
     document = read_spec_file(path)
-    unknown = sorted(set(document) - set(SPEC_DEFAULTS))
+    unknown = sorted(set(map(str, document)) - set(SPEC_DEFAULTS))
     if unknown:
         raise SweepError(f"--config: {path} names {unknown[0]!r}; allowed: {', '.join(SPEC_DEFAULTS)}")
-    return SweepSpec.from_json(document)
+    try:
+        return SweepSpec.from_json(document)
+    except DomainError as error:  # the field's own refusal, with the file it came from
+        raise SweepError(f"--config: {path}: {error}") from None

@@ -95,6 +95,10 @@ def write_curves(path: Path, methods: dict[str, MethodResult]) -> None:
 def read_curves(path: Path) -> dict[str, MethodResult]:
     """Each method's records from a curves.npz (returns in float64, as a sweep holds them), or one line
     naming the file."""
+    if not Path(path).is_file():
+        raise RunDirectoryError(
+            f"{path}: missing; allowed: a finished run's curves.npz beside its summary.json"
+        )
     try:
         with np.load(path, allow_pickle=False) as data:
             methods = {}

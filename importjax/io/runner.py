@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -39,7 +40,7 @@ from importjax.sweeps.distributed import (
 )
 from importjax.sweeps.resources import DISK_EXTRA, DISK_FACTOR, first_files_bytes
 from importjax.sweeps.results import SweepResult
-from importjax.sweeps.spec import SPEC_DEFAULTS, SweepSpec
+from importjax.sweeps.spec import SPEC_DEFAULTS, SweepError, SweepSpec, check_positive_int
 from importjax.sweeps.sweep import Sweep
 
 Callback = Callable[[Sweep, int, float], None]  # (sweep, chunks done, seconds since the first chunk)
@@ -56,6 +57,13 @@ class RunOptions:
     # None for nothing (a caller that says it).
     resume_hint: str | None = ""
     stop_after: int | None = None  # end this process's work after that many chunks (tests of resume)
+
+    def __post_init__(self):
+        check_positive_int("options.checkpoint_every", self.checkpoint_every)
+        if self.progress is not None and not callable(self.progress):
+            raise SweepError(f"options.progress: got {self.progress!r}, allowed: a callable or None")
+        if self.stop_after is not None:
+            check_positive_int("options.stop_after", self.stop_after)
 
 
 def run_sweep(
@@ -199,7 +207,7 @@ def sweep(
     spec = SweepSpec(
         env=env,
         env_options=env_options or {},
-        methods=tuple(methods),
+        methods=methods,
         seeds=seeds,
         total_env_steps=total_env_steps,
         grid=grid or {},
@@ -208,6 +216,7 @@ def sweep(
         evals_per_chunk=evals_per_chunk,
         algorithm=algorithm,
     )
+    check_call(out, resume, options, on_chunk)
     if out is None:
         run = Sweep.create(spec)
         run.start()
@@ -228,3 +237,15 @@ def sweep(
 
         options = dataclasses.replace(options, progress=options_progress)
     return run_sweep(Sweep.create(spec), out, config, resume, options)
+
+
+def check_call(out: Any, resume: Any, options: Any, on_chunk: Any) -> None:
+    """`sweep`'s arguments beside the spec's, each refused in one line before anything is made."""
+    if out is not None and not isinstance(out, str | os.PathLike):
+        raise SweepError(f"out: got {out!r}, allowed: a directory's path (str or Path) or None")
+    if not isinstance(resume, bool) or (resume and out is None):
+        raise SweepError(f"resume: got {resume!r}, allowed: True (with out) or False")
+    if not isinstance(options, RunOptions):
+        raise SweepError(f"options: got {options!r}, allowed: a RunOptions")
+    if on_chunk is not None and not callable(on_chunk):
+        raise SweepError(f"on_chunk: got {on_chunk!r}, allowed: a callable of the sweep, or None")

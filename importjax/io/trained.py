@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 from typing import Any
 
@@ -105,7 +106,7 @@ class Run:
         """A configuration of `method`: "selected" (the paper's selection, what the table reports), its
         index, or its hyperparameters as summary.json shows them."""
         sweep = self.sweep()
-        if method not in sweep.plans:
+        if not isinstance(method, str) or method not in sweep.plans:
             raise SweepError(f"method: got {method!r}, allowed: {', '.join(sweep.plans)} (the run's methods)")
         labels = [config_label(c) for c in sweep.plans[method].configs]
         if config == "selected":
@@ -126,7 +127,7 @@ class Run:
         """The group run that trained (method, config, seed) and its row on the run axis."""
         index = self.config_index(method, config)
         if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < self.spec.seeds:
-            raise SweepError(f"seed: got {seed!r}, allowed: 0..{self.spec.seeds - 1}")
+            raise SweepError(f"seed: got {seed!r}, allowed: an integer in [0, {self.spec.seeds - 1}]")
         run = next(r for r in self.sweep().runs[method] if index in r.group.config_indices)
         return run, run.group.config_indices.index(index) * run.num_seeds + seed, index
 
@@ -160,4 +161,6 @@ class Run:
 
 def load(directory: str | Path) -> Run:
     """The run in `directory` (a sweep's, or one setting of a reproduction), read once."""
+    if not isinstance(directory, str | os.PathLike):
+        raise SweepError(f"directory: got {directory!r}, allowed: a run directory's path (str or Path)")
     return Run(RunDirectory.load(Path(directory)))

@@ -6,6 +6,7 @@ import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from envs_jax.core import TaskOptionError
 from envs_jax.domains import DomainError, integer
 from importjax.sweeps.plan import method_configs
 from importjax.systems.config import GRID_DOMAINS, Shape
@@ -94,7 +95,8 @@ class SweepSpec:
         set_field = object.__setattr__  # frozen: normalise once, here
         if not isinstance(self.env, str):
             raise SweepError(f"env: got {self.env!r}, allowed: a family name")
-        if not isinstance(self.env_options or {}, Mapping):
+        options = self.env_options or {}
+        if not isinstance(options, Mapping) or not all(isinstance(key, str) for key in options):
             raise SweepError(
                 f"env_options: got {self.env_options!r}, allowed: a mapping of option names to values"
             )
@@ -116,12 +118,15 @@ class SweepSpec:
         if self.algorithm is not None and self.algorithm not in ALGORITHMS:
             raise SweepError(f"algorithm: got {self.algorithm!r}, allowed: {', '.join(ALGORITHMS)}")
         check_read(self.grid, self.methods)
-        problem = self.problem()  # the env and its options
+        try:  # the env and its options: envs_jax's refusal, as the sweep's
+            problem = self.problem()
+            set_field(self, "env_options", type(problem.env).check_options(self.env_options))
+        except TaskOptionError as error:
+            raise SweepError(str(error)) from None
         for name in self.methods:
             families = METHODS[name].families
             if families is not None and self.env not in families:
                 raise SweepError(f"methods: {name!r} runs on {', '.join(families)} only, not {self.env!r}")
-        set_field(self, "env_options", type(problem.env).check_options(self.env_options))
         if "init_log_std" in self.grid and not problem.action_head.log_std_size:
             raise SweepError(
                 f"grid.init_log_std: {self.env}'s actions are discrete, its policy has no log-std; "
