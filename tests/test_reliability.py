@@ -1,4 +1,5 @@
-"""Reliability: exact resume after SIGKILL, corrupted checkpoints, isolated divergence, atomic writes."""
+"""Reliability: exact resume after SIGKILL, SIGTERM or SIGINT, corrupted checkpoints, isolated divergence,
+atomic writes."""
 
 import json
 import os
@@ -50,6 +51,42 @@ def test_sigkill_at_a_random_moment_then_resume_equals_an_uninterrupted_run(tmp_
     main([*SWEEP, *budget, "--out", str(killed), "--resume"])
     for name in ("summary.json", "curves.npz", "table.md"):
         assert (reference / name).read_bytes() == (killed / name).read_bytes()
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("signals") / "reference"
+    main([*SWEEP, *SIGNAL_BUDGET, "--out", str(out)])
+    return out
+
+
+SIGNAL_BUDGET = ["--total-env-steps", "1200"]  # 30 updates, 6 chunks, a checkpoint after each
+
+
+@pytest.mark.parametrize(("signum", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_sigterm_and_sigint_stop_at_a_checkpoint_and_resume_equals_an_uninterrupted_run(
+    tmp_path, uninterrupted, signum, status
+):
+    stopped = tmp_path / "stopped"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "importjax.cli.main", *SWEEP, *SIGNAL_BUDGET, "--out", str(stopped)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        # As a batch script's `importjax sweep ... &` starts: with SIGINT ignored.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )
+    deadline = time.time() + 300
+    while not finished_steps(stopped) and process.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    process.send_signal(signum)
+    err = process.communicate(timeout=300)[1]
+    assert process.returncode == status, err
+    assert not (stopped / "summary.json").exists(), "the run finished before it could be stopped"
+    assert finished_steps(stopped) and f"continue with: importjax resume {stopped}" in err
+    main(["resume", str(stopped), "--quiet"])
+    for name in ("summary.json", "curves.npz", "table.md"):
+        assert (uninterrupted / name).read_bytes() == (stopped / name).read_bytes(), name
 
 
 def test_corrupted_latest_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):

@@ -53,8 +53,11 @@ def main(argv: list[str] | None = None) -> None:
     configure_cpu_runtime()
     enable_compilation_cache()
     # A scheduler's SIGTERM unwinds like an exception, so a run stopped before its first checkpoint is
-    # removed and a later one says how to resume.
+    # removed and a later one says how to resume. SIGINT does the same as Ctrl-C (KeyboardInterrupt):
+    # set here because Python keeps it ignored in a background job of a non-interactive shell (a batch
+    # script's `importjax sweep ... &`), where `kill -INT` or `scancel --signal=INT` would do nothing.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     stderr, parsing = sys.stderr, io.StringIO()
 
     def after_parsing(command: Callable) -> Callable:
