@@ -46,10 +46,11 @@ def register(
     unless a sweep says otherwise (importjax reads `belief_kind`, `algorithm`, `hidden_size`,
     `task_embedding_size`)."""
     if not (isinstance(environment_class, type) and issubclass(environment_class, TaskEnvironment)):
-        what = type(environment_class).__name__ if not isinstance(environment_class, type) else "class"
+        what = "class" if isinstance(environment_class, type) else type(environment_class).__name__
+        label = getattr(environment_class, "__name__", None)
         raise TaskOptionError(
-            f"env: {name!r} is a {what} ({getattr(environment_class, '__name__', '?')}), not a "
-            "TaskEnvironment; allowed: a TaskEnvironment subclass"
+            f"env: {name!r} is a {what}{f' ({label})' if label else ''}, not a TaskEnvironment; allowed: a "
+            "TaskEnvironment subclass"
         )
     if not hasattr(environment_class, "params_type"):  # what every family defines; the base does not
         raise TaskOptionError(

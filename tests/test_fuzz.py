@@ -1,7 +1,10 @@
 """Fuzzing the CLI and `importjax.sweep()`: any input either trains (a complete run directory) or is
 refused with one line (exit 2), no traceback and no files; inputs inside their domains that meet the
-documented cross-field rules must train. A few examples by default, many with -m slow."""
+documented cross-field rules must train. A few examples by default, many with -m slow. Spec files,
+user families and the Python API's other arguments too (the run directory commands' refusals:
+tests/test_cli_refusals.py)."""
 
+import json
 import string
 import tempfile
 from pathlib import Path
@@ -16,7 +19,7 @@ import importjax
 from envs_jax.bandit import BanditParams
 from envs_jax.domains import Domain, DomainError
 from importjax.cli.main import main
-from importjax.sweeps.spec import FIELD_DOMAINS
+from importjax.sweeps.spec import FIELD_DOMAINS, SPEC_DEFAULTS
 from importjax.systems.config import GRID_DOMAINS, GRID_KEYS, Shape
 
 from tiny import TINY_ENV, TINY_GRID
@@ -204,3 +207,86 @@ def test_api_fuzz_trains_or_raises_a_domain_error(chosen):
 @given(chosen=changes(largest=2000, anything=python_values(2000), fields=list(FIELD_DOMAINS)))
 def test_api_fuzz_many_examples(chosen):  # larger valid budgets or seeds are just long runs
     check_api(chosen)
+
+
+def refused_in_python(call) -> str:
+    """`call()` raises a one-line `SweepError` naming a field and what is allowed."""
+    with pytest.raises(importjax.SweepError) as refusal:
+        call()
+    message = str(refusal.value)
+    assert "\n" not in message and ": " in message and "allowed" in message, message
+    return message
+
+
+spec_documents = st.dictionaries(
+    st.one_of(st.sampled_from(sorted(SPEC_DEFAULTS)), st.text(WORD, min_size=1, max_size=8)),
+    st.one_of(python_values(64), st.dictionaries(st.text(WORD, max_size=6), python_values(8), max_size=2)),
+    max_size=3,
+)
+
+
+@settings(max_examples=12, derandomize=True, **FUZZ_SETTINGS)
+@given(document=spec_documents, junk=st.one_of(st.none(), st.text(max_size=12)))
+def test_a_spec_file_is_read_or_refused_in_one_line(tmp_path, capsys, document, junk):
+    """Any .json file (a spec, or junk text) given to --config is read or refused, nothing made."""
+    path = tmp_path / "spec.json"
+    path.write_text(json.dumps(document) if junk is None else junk)
+    capsys.readouterr()
+    try:
+        main(["sweep", "--config", str(path), "--dump-config"])
+        code = 0
+    except SystemExit as exit_info:
+        code = exit_info.code
+    captured = capsys.readouterr()
+    event("read" if code == 0 else "refused")
+    if code == 0:
+        assert importjax.SweepSpec.from_json(json.loads(captured.out)).to_json() == json.loads(captured.out)
+    else:
+        assert (
+            code == 2
+            and captured.err.startswith("importjax: error: --config: ")
+            and "allowed" in captured.err
+        )
+        assert len(captured.err.strip().splitlines()) == 1, captured.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.json"]
+
+
+@settings(max_examples=20, derandomize=True, deadline=None)
+@given(module=st.sampled_from(["", ".", "os", "json", "envs_jax", "envs_jax.core", "no_such_module", "tiny"]),
+       name=st.one_of(st.sampled_from(["", "path", "loads", "TaskEnvironment", "DomainError", "TINY_ENV"]),
+                      st.text(WORD + ".", max_size=6)))  # fmt: skip
+def test_a_user_family_that_is_not_one_is_refused_in_one_line(module, name):
+    message = refused_in_python(lambda: importjax.sweep(env=f"{module}:{name}", total_env_steps=40))
+    assert message.startswith(f"env: '{module}:{name}'"), message
+
+
+API_REFUSALS = [  # the call, its arguments beside the tiny sweep's, what the line starts with
+    ("sweep", {"methods": "import"}, "methods: got 'import'"),
+    ("sweep", {"methods": 5}, "methods: got 5"),
+    ("sweep", {"seeds": "3"}, "seeds: got '3'"),
+    ("sweep", {"env_options": {1: 2}}, "env_options: got {1: 2}"),
+    ("sweep", {"env_options": {"num_arms": 1}}, "num_arms: got 1"),
+    ("sweep", {"grid": {"lr": 0.1}}, "grid.lr: got 0.1"),
+    ("sweep", {"out": 5}, "out: got 5"),
+    ("sweep", {"resume": "yes"}, "resume: got 'yes'"),
+    ("sweep", {"resume": True, "out": None}, "resume: got True"),
+    ("sweep", {"options": {"checkpoint_every": 2}}, "options: got"),
+    ("sweep", {"on_chunk": 5}, "on_chunk: got 5"),
+    ("options", {"checkpoint_every": 0}, "options.checkpoint_every: got 0"),
+    ("options", {"progress": "bar"}, "options.progress: got 'bar'"),
+    ("load", {"directory": 5}, "directory: got 5"),
+    ("load", {"directory": None}, "directory: got None"),
+    ("load", {"directory": "no/such/run"}, "directory: 'no/such/run' holds no config.json"),
+]
+
+
+@pytest.mark.parametrize(("call", "arguments", "start"), API_REFUSALS)
+def test_the_python_api_refuses_bad_arguments_in_one_line(tmp_path, monkeypatch, call, arguments, start):
+    monkeypatch.chdir(tmp_path)
+    functions = {
+        "sweep": lambda: importjax.sweep(**{**tiny_arguments([]), "out": tmp_path / "run", **arguments}),
+        "options": lambda: importjax.RunOptions(**arguments),
+        "load": lambda: importjax.load(**arguments),
+    }
+    assert refused_in_python(functions[call]).startswith(start)
+    assert not list(tmp_path.iterdir())

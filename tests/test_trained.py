@@ -122,7 +122,11 @@ def test_the_loader_refuses_what_the_run_does_not_hold_in_one_line(run_dir):
     run = importjax.load(run_dir)
     for call, field in (
         (lambda: run.policy("ti"), "method"), (lambda: run.policy("import", seed=2), "seed"),
-        (lambda: run.policy("import", config=3), "config"),
+        (lambda: run.policy("import", config=3), "config"), (lambda: run.policy(["import"]), "method"),
+        (lambda: run.policy("import", seed="0"), "seed"), (lambda: run.policy("import", seed=-1), "seed"),
+        (lambda: run.policy("import", config=-1), "config"), (lambda: run.policy("rnn", 0, 0.5), "config"),
+        (lambda: run.evaluate("import", seed=True), "seed"), (lambda: run.evaluate(None), "method"),
+        (lambda: run.evaluate("rnn", config="best"), "config"), (lambda: importjax.load(3), "directory"),
     ):  # fmt: skip
         with pytest.raises(importjax.SweepError, match=f"^{field}: .*allowed") as refusal:
             call()
