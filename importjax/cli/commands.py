@@ -27,7 +27,15 @@ from importjax.cli.monitor import Monitor
 from importjax.io.directory import PARTIAL, RunDirectory, check_new, check_resumable, sweep_config
 from importjax.io.files import write_atomic
 from importjax.io.render import render_episodes
-from importjax.io.report import env_title, metrics, plot_curves, results_title, table_markdown, write_results
+from importjax.io.report import (
+    curves_metric,
+    env_title,
+    metrics,
+    plot_curves,
+    results_title,
+    table_markdown,
+    write_results,
+)
 from importjax.io.runner import RunOptions, results_so_far, run_sweep
 from importjax.io.trained import load
 from importjax.paper.presets import PRESETS
@@ -99,6 +107,7 @@ def sweep(
         ),
     ] = D["evals_per_chunk"],
     algorithm: str | None = D["algorithm"],
+    test_curve: bool = D["test_curve"],
     config: Path | None = None,
     dump_config: bool = False,
     out: Path | None = None,
@@ -114,6 +123,8 @@ def sweep(
         methods: the methods to train.
         grid: hyperparameter values.
         algorithm: a2c or reinforce (default: the family's, as in the paper: reinforce for the mazes).
+        test_curve: play the test pool at every evaluation, for curves.png's test curve (default: only at
+            each run's new best validation, where the selection reads it; the table is the same).
         config: the sweep spec from a .json, .toml or .yaml file (its keys are SweepSpec's fields, as
             --dump-config prints them); the flags above then stay unset.
         dump_config: print the sweep spec as JSON (the form --config reads) and exit.
@@ -125,6 +136,7 @@ def sweep(
         env=env, env_options=parse_options(env_option, "--env-option"), methods=methods, seeds=seeds,
         total_env_steps=total_env_steps, grid=parse_grid(grid), eval_every=eval_every,
         eval_episodes=eval_episodes, evals_per_chunk=evals_per_chunk, algorithm=algorithm,
+        test_curve=test_curve,
     )  # fmt: skip
     spec = SweepSpec(**flags) if config is None else spec_from_file(config, flags)
     if dump_config:
@@ -154,6 +166,7 @@ def reproduce(
     seeds: int = 3,
     eval_episodes: int | None = None,
     eval_every: int | None = None,
+    test_curve: bool = False,
     out: Path | None = None,
     resume: bool = False,
     run: Run = RunFlags(),
@@ -171,11 +184,13 @@ def reproduce(
             100 for its tables).
         eval_every: model updates between evaluations (default: the preset's, the paper's 10 (its
             appendix C) for its tables).
+        test_curve: play the test pool at every evaluation, for curves.png's test curve (default: only at
+            each run's new best validation, where the selection reads it; the table is the same).
         out: output directory (default runs/PRESET-BUDGET).
         resume: continue an interrupted reproduction in --out.
     """
     group.join()
-    reproduction = Reproduction(preset, budget, seeds, eval_episodes, eval_every)
+    reproduction = Reproduction(preset, budget, seeds, eval_episodes, eval_every, test_curve=test_curve)
     _reproduce(reproduction, out or Path("runs") / f"{preset}-{budget}", resume, run)
 
 
@@ -252,14 +267,15 @@ def report(directory: Annotated[Path, tyro.conf.Positional]) -> None:
 
 
 def plot(
-    directory: Annotated[Path, tyro.conf.Positional], metric: str = "test_return", per_seed: bool = False
+    directory: Annotated[Path, tyro.conf.Positional], metric: str | None = None, per_seed: bool = False
 ) -> None:
     """Re-render curves.png of a run directory (each setting of a reproduction) from its curves, or
     another metric's curves to curves-METRIC.png.
 
     Args:
-        metric: test_return, val_return, or a diagnostic the records hold (entropy, grad_norm,
-            critic_loss, train_return, loss, a loss term, informed_val_return, ...).
+        metric: test_return (a run made with --test-curve), val_return, or a diagnostic the records hold
+            (entropy, grad_norm, critic_loss, train_return, loss, a loss term, informed_val_return, ...);
+            default: curves.png's (test_return where recorded at every evaluation, else val_return).
         per_seed: one line per seed of each method's selected configuration instead of the mean ± std,
             to curves[-METRIC]-per-seed.png.
     """
@@ -273,12 +289,17 @@ def plot(
         )
     for target in finished:
         summary, curves = target.summary(), target.curves()
-        if metric not in metrics(curves):
-            raise SweepError(f"--metric: got {metric!r}, allowed: {', '.join(metrics(curves))}")
+        shown = metric or curves_metric(curves)
+        if shown not in metrics(curves):
+            held = " (its test return only at new best validations: made without --test-curve)"
+            raise SweepError(
+                f"--metric: got {shown!r}, allowed: {', '.join(metrics(curves))}"
+                + (held if shown == "test_return" else "")
+            )
         title = results_title(summary, curves, target.setting)
-        stem = "curves" if metric == "test_return" else f"curves-{metric}"
+        stem = "curves" if shown == curves_metric(curves) else f"curves-{shown}"
         path = target.path / (f"{stem}-per-seed.png" if per_seed else f"{stem}.png")
-        plot_curves(path, summary, curves, title, metric, per_seed)
+        plot_curves(path, summary, curves, title, shown, per_seed)
         print(f"wrote {path}")
 
 

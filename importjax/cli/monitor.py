@@ -67,10 +67,9 @@ class NewRecords:
                         record.valid[row] & (record.env_steps[row] > self.last.get(label, -1))
                     ):
                         self.last[label] = int(record.env_steps[row, e])
-                        scalars = {
-                            "val_return": record.val_return[row, e],
-                            "test_return": record.test_return[row, e],
-                        }
+                        scalars = {"val_return": record.val_return[row, e]}
+                        if np.isfinite(record.test_return[row, e]):  # without test_curve: new bests only
+                            scalars["test_return"] = record.test_return[row, e]
                         scalars.update({k: v[row, e] for k, v in record.diagnostics.items()})
                         yield label, int(record.env_steps[row, e]), {k: float(v) for k, v in scalars.items()}
             self.seen[index] = len(run.records)

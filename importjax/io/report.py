@@ -68,8 +68,22 @@ def metric_values(result: MethodResult, metric: str) -> np.ndarray | None:
 
 
 def metrics(methods: dict[str, MethodResult]) -> list[str]:
-    """Every metric the records hold."""
-    return ["test_return", "val_return", *sorted({m for r in methods.values() for m in r.diagnostics})]
+    """Every metric the records hold (the test return where it is a curve, `has_test_curve`)."""
+    diagnostics = sorted({m for r in methods.values() for m in r.diagnostics})
+    return [*(["test_return"] if has_test_curve(methods) else []), "val_return", *diagnostics]
+
+
+def has_test_curve(methods: dict[str, MethodResult]) -> bool:
+    """Whether every evaluation with a validation return holds its test return: a run made without
+    `test_curve` holds it only at each run's new best validation, where the selection reads it."""
+    return all(
+        np.isfinite(r.test_return[r.valid & np.isfinite(r.val_return)]).all() for r in methods.values()
+    )
+
+
+def curves_metric(methods: dict[str, MethodResult]) -> str:
+    """curves.png's metric: the test return where the records hold its curve, else the validation return."""
+    return "test_return" if has_test_curve(methods) else "val_return"
 
 
 def seed_series(
@@ -121,7 +135,7 @@ def plot_curves(
     path: Path, summary: dict[str, Any], methods: dict[str, MethodResult], title: str = "",
     metric: str = "test_return", per_seed: bool = False,
 ) -> None:  # fmt: skip
-    """curves.png: `metric` (the test return) vs env steps, mean ± std over seeds, one line per method;
+    """curves.png: `metric` (`curves_metric`'s) vs env steps, mean ± std over seeds, one line per method;
     with `per_seed`, one line per seed (smoothed as the mean is), so a seed that fails stands out."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -195,7 +209,7 @@ def write_results(directory: Path, result: SweepResult, name: str | None = None)
     title = results_title(summary, result.methods, name)
     write_curves(directory / CURVES_FILE, result.methods)
     write_atomic(directory / "table.md", table_markdown({title: summary}))
-    plot_curves(directory / "curves.png", summary, result.methods, title)
+    plot_curves(directory / "curves.png", summary, result.methods, title, curves_metric(result.methods))
     write_summary(directory / SUMMARY_FILE, summary)  # last: summary.json marks a run finished
     return summary
 

@@ -183,6 +183,7 @@ def sweep(
     eval_episodes: int = SPEC_DEFAULTS["eval_episodes"],
     evals_per_chunk: int = SPEC_DEFAULTS["evals_per_chunk"],
     algorithm: str | None = SPEC_DEFAULTS["algorithm"],
+    test_curve: bool = SPEC_DEFAULTS["test_curve"],
     out: str | Path | None = None,
     resume: bool = False,
     options: RunOptions = RunOptions(),
@@ -207,6 +208,7 @@ def sweep(
         eval_episodes=eval_episodes,
         evals_per_chunk=evals_per_chunk,
         algorithm=algorithm,
+        test_curve=test_curve,
     )
     if out is None:
         run = Sweep.create(spec)

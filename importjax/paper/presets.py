@@ -67,10 +67,12 @@ class Preset:
         eval_episodes: int | None = None,
         eval_every: int | None = PAPER_EVAL_EVERY,
         grid: dict[str, list[float]] | None = None,
+        test_curve: bool = False,
     ) -> SweepSpec:
         """The sweep of one setting at `budget`, evaluated every `eval_every` updates (the paper's 10;
         None: about 40 evaluations per run) on `eval_episodes` validation and
-        test episodes (None: the preset's), over `grid` (None: the budget's)."""
+        test episodes (None: the preset's), over `grid` (None: the budget's); the test return at every
+        evaluation with `test_curve`."""
         total_env_steps, budget_grid = self.budget(budget)
         grid = budget_grid if grid is None else grid
         return SweepSpec(
@@ -83,6 +85,7 @@ class Preset:
             eval_every=eval_every,
             eval_episodes=self.eval_episodes if eval_episodes is None else eval_episodes,
             algorithm=self.algorithm,
+            test_curve=test_curve,
         )
 
 

@@ -46,6 +46,7 @@ class Reproduction:
     eval_episodes: int | None = None  # None: the preset's
     eval_every: int | None = None  # None: the preset's
     grid: dict[str, list[float]] | None = None  # None: the budget's
+    test_curve: bool = False  # the test return at every evaluation (SweepSpec.test_curve)
 
     def __post_init__(self):
         if self.preset not in PRESETS:
@@ -72,7 +73,7 @@ class Reproduction:
     @classmethod
     def of(cls, run: RunDirectory) -> Reproduction:
         names = [f.name for f in dataclasses.fields(cls)]
-        return cls(**{k: run.config[k] for k in names})
+        return cls(**{k: run.config[k] for k in names if k in run.config})  # absent: made before it was
 
     def config(self) -> dict:
         return {"command": "reproduce", **dataclasses.asdict(self), **group_context()}
@@ -93,7 +94,7 @@ def reproduce(
     preset, config = reproduction.table, reproduction.config()
     specs = {
         s.name: preset.spec(s, reproduction.budget, reproduction.seeds, reproduction.eval_episodes,
-                            reproduction.eval_every, reproduction.grid)
+                            reproduction.eval_every, reproduction.grid, reproduction.test_curve)
         for s in preset.settings
     }  # fmt: skip
     out = check_resumable(out, config).path if resume else check_new(out)

@@ -185,7 +185,7 @@ def build_group_runs(
             every = spec.eval_every or max(
                 1, math.ceil(spec.total_env_steps / steps_per_update / TARGET_EVALS)
             )
-            trainer = Trainer(method, spec.total_env_steps, every, spec.eval_episodes)
+            trainer = Trainer(method, spec.total_env_steps, every, spec.eval_episodes, spec.test_curve)
             values = [v for v in group.values for _ in range(spec.seeds)]
             chunk = spec.evals_per_chunk if cls.learns else 1
             runs[name].append(GroupRun(group, trainer, stack_hparams(values), spec.seeds, chunk, policy))

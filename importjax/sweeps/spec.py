@@ -89,6 +89,9 @@ class SweepSpec:
     eval_episodes: int = 100  # validation and test episodes per evaluation
     evals_per_chunk: int = 5  # evaluation periods per compiled chunk
     algorithm: str | None = None  # "a2c" or "reinforce"; None: the family's (the paper's) choice
+    # The test return at every evaluation (curves.png's test curve); otherwise only at each run's new
+    # best validation, where the selection reads it (the same numbers there), NaN elsewhere.
+    test_curve: bool = False
 
     def __post_init__(self):
         set_field = object.__setattr__  # frozen: normalise once, here
@@ -113,6 +116,8 @@ class SweepSpec:
         for field, domain in FIELD_DOMAINS.items():
             if field != "eval_every" or self.eval_every is not None:
                 set_field(self, field, domain.check(field, getattr(self, field), SweepError))
+        if not isinstance(self.test_curve, bool):
+            raise SweepError(f"test_curve: got {self.test_curve!r}, allowed: true or false")
         if self.algorithm is not None and self.algorithm not in ALGORITHMS:
             raise SweepError(f"algorithm: got {self.algorithm!r}, allowed: {', '.join(ALGORITHMS)}")
         check_read(self.grid, self.methods)

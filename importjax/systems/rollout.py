@@ -43,6 +43,15 @@ def _the_key(key: jax.Array, num_envs: int) -> jax.Array:
     return key
 
 
+def _shared(draw: Any, rows: slice) -> Any:
+    return draw
+
+
+def leading_rows(draw: Any, rows: slice) -> Any:
+    """`Policy.draw_rows` of a draw whose every leaf has a leading axis of episodes."""
+    return jax.tree.map(lambda leaf: leaf[rows], draw)
+
+
 class Policy(NamedTuple):
     """A behaviour for N episodes: a memory recurrence and the memoryless parts around it.
 
@@ -54,8 +63,11 @@ class Policy(NamedTuple):
     - `memory_input(encoded, prev_action)`: the recurrence's input at a step;
     - `memory_step(carry, memory_input)`: the memory after the step's input (z_t);
     - `readout(carry, encoded, task, randoms)`: the step's StepOutput from that memory;
-    - `draw(key, n)`: the randoms `readout` uses at a step of n episodes (by default the key itself), which
-      a rollout draws for all its steps before its loop.
+    - `draw(key, n)`: the randoms `readout` uses at a step of n episodes (by default the key itself, which
+      the readout does not read), which a rollout draws for all its steps before its loop;
+    - `draw_rows(draw, rows)`: the part of a step's draw for n episodes that episodes `rows` read, so that a
+      rollout of some of them plays each as it plays among all (`rollout`'s `rows`); None where the
+      draws couple the episodes.
     """
 
     initial_carry: Callable[[int], Any]
@@ -64,6 +76,7 @@ class Policy(NamedTuple):
     memory_input: Callable[[Any, jax.Array], Any] = _no_memory_input
     memory_step: Callable[[Any, Any], Any] = _no_memory_step
     draw: Callable[[jax.Array, int], Any] = _the_key
+    draw_rows: Callable[[Any, slice], Any] | None = _shared
 
     def act(self, carry: Any, obs: jax.Array, prev_action: jax.Array, task: jax.Array, randoms: Any):
         """One step for N environments, given the step's `draw`: (new carry, StepOutput)."""
@@ -111,13 +124,21 @@ def batch_params(env_params: Any, num_envs: int) -> Any:
 
 
 def rollout(
-    env: TaskEnvironment, env_params: Any, policy: Policy, key: jax.Array, num_envs: int, num_steps: int
+    env: TaskEnvironment,
+    env_params: Any,
+    policy: Policy,
+    key: jax.Array,
+    num_envs: int,
+    num_steps: int,
+    rows: slice | None = None,
 ) -> Trajectory:
-    """Roll out `policy` for one episode in each of `num_envs` environments.
+    """Roll out `policy` for one episode in each of `num_envs` environments; with `rows`, in those of
+    them only, each episode played as it is among all `num_envs`, from the same randoms (the policy's
+    `draw_rows` says which of a step's draw an episode reads).
 
     `env_params` may be shared or batched over the N environments (e.g. a split per env).
     """
-    return rollout_together(env, env_params, [(policy, num_envs)], key, num_steps)[0]
+    return rollout_together(env, env_params, [(policy, num_envs)], key, num_steps, rows)[0]
 
 
 def tabulated(policy: Policy, observations: jax.Array) -> Policy:
@@ -127,16 +148,22 @@ def tabulated(policy: Policy, observations: jax.Array) -> Policy:
 
 
 def evaluation_rollout(
-    env: TaskEnvironment, env_params: Any, policy: Policy, key: jax.Array, num_envs: int, num_steps: int
+    env: TaskEnvironment,
+    env_params: Any,
+    policy: Policy,
+    key: jax.Array,
+    num_envs: int,
+    num_steps: int,
+    rows: slice | None = None,
 ) -> Trajectory:
     """`rollout`, through the env's observation table where it has one (`observation_table`): the
     distinct observations encoded once instead of every step's (exact; the trajectory's `obs` are then
     the rows). For acting without gradients, where T × N steps far outnumber the table's rows."""
     table = env.observation_table()
     if table is None:
-        return rollout(env, env_params, policy, key, num_envs, num_steps)
+        return rollout(env, env_params, policy, key, num_envs, num_steps, rows)
     return rollout(
-        table.indexed_env, env_params, tabulated(policy, table.observations), key, num_envs, num_steps
+        table.indexed_env, env_params, tabulated(policy, table.observations), key, num_envs, num_steps, rows
     )
 
 
@@ -146,25 +173,33 @@ def rollout_together(
     behaviours: Sequence[tuple[Policy, int]],
     key: jax.Array,
     num_steps: int,
+    played: slice | None = None,
 ) -> list[Trajectory]:
     """Roll out several policies side by side, each in its own `n` environments, in one scan.
 
     One environment step serves every policy, so π_H's and π_μ's buffers of an IMPORT update cost one
     loop, not two. Policy i acts with its own key, `fold_in(key, i)`, which its trajectory records.
+    With `played` (one policy only), the episodes of those environments alone (`rollout`'s `rows`).
     """
     sizes = [n for _, n in behaviours]
     num_envs = sum(sizes)
+    keep = _rows_keeper(behaviours, played)
+    if played is not None:
+        sizes = [len(range(num_envs)[played])]
     starts = np.cumsum([0, *sizes])
     rows = list(zip(starts[:-1], starts[1:], strict=True))  # each policy's environments
-    env_params = batch_params(env_params, num_envs)
+    env_params = keep(batch_params(env_params, num_envs))
     head = action_head(env.action_space())
     key_reset, key_steps, key_final = jax.random.split(key, 3)
-    obs, env_state = jax.vmap(env.reset_env)(jax.random.split(key_reset, num_envs), env_params)
+    obs, env_state = jax.vmap(env.reset_env)(keep(jax.random.split(key_reset, num_envs)), env_params)
 
     def policy_randoms(key):
         """Each policy's key of a step (`fold_in(key, i)`, from the step's act key) and its draw."""
         keys = tuple(jax.random.fold_in(key, i) for i in range(len(behaviours)))
-        return keys, tuple(policy.draw(k, n) for (policy, n), k in zip(behaviours, keys, strict=True))
+        draws = tuple(policy.draw(k, n) for (policy, n), k in zip(behaviours, keys, strict=True))
+        if played is not None:
+            draws = (behaviours[0][0].draw_rows(draws[0], played),)
+        return keys, draws
 
     def act(carries, obs, prev_action, task, draws):
         """Every policy on its own rows with its own draw; the new carries and one StepOutput per policy."""
@@ -178,7 +213,7 @@ def rollout_together(
         """A step's randoms: each policy's key and draw, the action sample's noise and each environment's."""
         key_act, key_sample, key_env = jax.random.split(key, 3)
         env_randoms = jax.vmap(env.step_randoms)(jax.random.split(key_env, num_envs))
-        return policy_randoms(key_act), head.noise(key_sample, (num_envs,)), env_randoms
+        return policy_randoms(key_act), keep(head.noise(key_sample, (num_envs,))), keep(env_randoms)
 
     def step(loop, randoms):
         env_state, obs, prev_action, carries, alive = loop
@@ -195,8 +230,8 @@ def rollout_together(
         record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, outs)
         return (env_state, next_obs, action, carries, alive & ~terminated), record
 
-    carries = tuple(policy.initial_carry(n) for policy, n in behaviours)
-    init = (env_state, obs, head.first_action(num_envs), carries, jnp.ones((num_envs,), bool))
+    carries = tuple(policy.initial_carry(n) for (policy, _), n in zip(behaviours, sizes, strict=True))
+    init = (env_state, obs, head.first_action(sum(sizes)), carries, jnp.ones((sum(sizes),), bool))
     # Every step's keys and randoms are drawn before the loop, in a few hashes of T steps' each: on the
     # CPU each threefry call inside the loop body is a loop of its own, costly at the paper's small
     # batches. They are the numbers each step would draw from its own key, bit for bit.
@@ -228,6 +263,15 @@ def rollout_together(
             )
         )
     return trajectories
+
+
+def _rows_keeper(behaviours: Sequence[tuple[Policy, int]], played: slice | None) -> Callable[[Any], Any]:
+    """The leading-axis slice of a batch of all environments to the `played` ones (the identity without)."""
+    if played is None:
+        return _raw
+    if len(behaviours) != 1 or behaviours[0][0].draw_rows is None:
+        raise ValueError("rollout rows: one policy whose draws are per episode (draw_rows) only")
+    return lambda tree: leading_rows(tree, played)
 
 
 def replay(policy: Policy, trajectory: Trajectory) -> Trajectory:

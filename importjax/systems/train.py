@@ -1,8 +1,9 @@
 """A training run as pure functions: `init`, then `chunk` after `chunk` of updates and evaluations.
 
 A chunk is a `lax.scan` over evaluation periods, each a `lax.scan` of `eval_every` updates followed
-by one evaluation on the 100 validation and 100 test tasks; the best-validation snapshot and its
-test score live in the carry. The sweep vmaps `init` and `chunk` over seeds × configs.
+by one evaluation on the 100 validation tasks (and the 100 test tasks with `test_curve`); the
+best-validation snapshot and its test score live in the carry. The sweep vmaps `init` and `chunk`
+over seeds × configs.
 """
 
 from __future__ import annotations
@@ -59,6 +60,9 @@ class Trainer:
     total_env_steps: int
     eval_every: int = 10  # updates between evaluations
     eval_episodes: int = POOL_SIZE  # per split
+    # The test pool at every evaluation; otherwise only where the protocol reads it, at each run's new
+    # best validation (the same numbers there, NaN elsewhere), played once per chunk.
+    test_curve: bool = False
 
     def with_env_params(self, env_params: Any) -> Trainer:
         return dataclasses.replace(self, method=self.method.with_env_params(env_params))
@@ -80,8 +84,11 @@ class Trainer:
             best_params=params,
         )
 
-    def evaluate(self, params: Any, hparams: HParams, key: jax.Array) -> tuple[jax.Array, jax.Array]:
-        """Mean return of the test-time policy over validation and test episodes (one rollout)."""
+    def evaluation_returns(
+        self, params: Any, hparams: HParams, key: jax.Array, rows: slice | None = None
+    ) -> jax.Array:
+        """Each episode's return of the test-time policy on the n validation then the n test episodes
+        (one rollout); with `rows`, those episodes alone, each as it plays among all."""
         problem, n = self.method.problem, self.eval_episodes
         splits = jnp.concatenate([jnp.full((n,), VAL), jnp.full((n,), TEST)])
         trajectory = evaluation_rollout(
@@ -91,9 +98,28 @@ class Trainer:
             key,
             2 * n,
             problem.num_steps,
+            rows,
         )
-        returns = trajectory.episode_returns()
+        return trajectory.episode_returns()
+
+    def evaluate(self, params: Any, hparams: HParams, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """Mean return of the test-time policy over validation and test episodes (one rollout)."""
+        returns, n = self.evaluation_returns(params, hparams, key), self.eval_episodes
         return returns[:n].mean(), returns[n:].mean()
+
+    def validation_return(self, params: Any, hparams: HParams, key: jax.Array) -> jax.Array:
+        """`evaluate`'s validation return, the test episodes not played."""
+        return self.evaluation_returns(params, hparams, key, slice(0, self.eval_episodes)).mean()
+
+    def test_return(self, params: Any, hparams: HParams, key: jax.Array) -> jax.Array:
+        """`evaluate`'s test return, the validation episodes not played."""
+        n = self.eval_episodes
+        return self.evaluation_returns(params, hparams, key, slice(n, 2 * n)).mean()
+
+    def plays_test_apart(self, params: Any, hparams: HParams) -> bool:
+        """Whether evaluations play the test pool apart, only where it is read: without `test_curve`,
+        for a test-time policy whose draws are per episode (else a pool played alone would differ)."""
+        return not self.test_curve and self.method.test_policy(params, hparams).draw_rows is not None
 
     def update(self, state: RunState, hparams: HParams) -> tuple[RunState, dict[str, jax.Array], jax.Array]:
         """One gradient step on the method's summed loss terms; frozen (its key too) once over budget or
@@ -148,8 +174,13 @@ class Trainer:
     def evaluation(
         self, state: RunState, hparams: HParams, valid: jax.Array, diagnostics: dict[str, jax.Array]
     ) -> tuple[RunState, EvalRecord]:
-        """Evaluate, and keep the snapshot (and its test score) if validation improved."""
-        val, test = self.evaluate(state.params, hparams, state.eval_key)
+        """Evaluate, and keep the snapshot (and its test score) if validation improved. Where the test pool
+        is played apart (`plays_test_apart`), the test return is NaN here and `chunk` fills it in."""
+        if self.plays_test_apart(state.params, hparams):
+            val = self.validation_return(state.params, hparams, state.eval_key)
+            test = jnp.full((), jnp.nan, jnp.float32)
+        else:
+            val, test = self.evaluate(state.params, hparams, state.eval_key)
         val, test = (jnp.where(state.diverged, jnp.nan, x) for x in (val, test))
         if self.method.reports_informed_return:
             diagnostics = {
@@ -188,9 +219,26 @@ class Trainer:
             diagnostics = {}
             if self.method.learns:
                 state, diagnostics = self.period(state, hparams)
-            return self.evaluation(state, hparams, valid, diagnostics)
+            best_val = state.best_val
+            state, record = self.evaluation(state, hparams, valid, diagnostics)
+            return state, (record, state.best_val != best_val)
 
-        return jax.lax.scan(period, state, None, num_evals)
+        state, (records, improved) = jax.lax.scan(period, state, None, num_evals)
+        if self.plays_test_apart(state.params, hparams):
+            state, records = self.test_at_best(state, hparams, records, improved)
+        return state, records
+
+    def test_at_best(
+        self, state: RunState, hparams: HParams, records: EvalRecord, improved: jax.Array
+    ) -> tuple[RunState, EvalRecord]:
+        """The test return of the chunk's last new best validation, at its evaluation, the chunk's other
+        evaluations left NaN: earlier bests of the chunk are never the run's best, so the protocol reads
+        none of them. One test pool per chunk, of the snapshot's parameters with the evaluation's key."""
+        test = self.test_return(state.best_params, hparams, state.eval_key)
+        last = improved.shape[0] - 1 - jnp.argmax(improved[::-1])
+        at_best = improved.any() & (jnp.arange(improved.shape[0]) == last)
+        state = state.replace(test_at_best=jnp.where(improved.any(), test, state.test_at_best))
+        return state, records._replace(test_return=jnp.where(at_best, test, records.test_return))
 
     def done(self, state: RunState) -> jax.Array:
         """Whether the run needs no more chunks."""

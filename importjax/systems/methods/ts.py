@@ -9,7 +9,7 @@ import jax
 from importjax.networks.beliefs import belief_noise, belief_sample, belief_sample_to_task, belief_target
 from importjax.systems.losses import episode_mean
 from importjax.systems.methods.base import INFORMED_BUFFER_SHAPE_KEYS, Method
-from importjax.systems.rollout import Policy
+from importjax.systems.rollout import Policy, leading_rows
 
 
 class ThompsonSampling(Method):
@@ -38,7 +38,9 @@ class ThompsonSampling(Method):
             )
             return self.heads(params, encoded, latent, {"history": hidden})
 
-        return Policy(readout=readout, draw=draw, **self.history_memory(params))
+        # A Gamma's retries and distrax's categorical draw share their randoms among the episodes.
+        rows = leading_rows if kind in ("Normal", "Bernoulli") else None
+        return Policy(readout=readout, draw=draw, draw_rows=rows, **self.history_memory(params))
 
     def loss_terms(self, params, hparams, key):
         sampling_episodes, informed_episodes = self.shape.split_episodes()

@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 
 from importjax.systems.methods.base import Method
-from importjax.systems.rollout import Policy, StepOutput
+from importjax.systems.rollout import Policy, StepOutput, leading_rows
 
 
 class UCB(Method):
@@ -61,7 +61,14 @@ class UCB(Method):
         def draw(key, num_envs):  # the indices' tie-breaking noise
             return jax.random.uniform(key, (num_envs, num_arms))
 
-        return Policy(initial_carry, readout, memory_input=memory_input, memory_step=memory_step, draw=draw)
+        return Policy(
+            initial_carry,
+            readout,
+            memory_input=memory_input,
+            memory_step=memory_step,
+            draw=draw,
+            draw_rows=leading_rows,
+        )
 
 
 class SlidingWindowUCB(UCB):
