@@ -67,13 +67,19 @@ def measure(
     jax.block_until_ready(records)
     finished = time.perf_counter()
     steps = int(final.env_steps.sum())
-    # One evaluation (100 validation + 100 test episodes per run) timed alone: its share of the run.
-    evaluate = jax.jit(jax.vmap(trainer.evaluate), compiler_options=options)
-    evaluate = evaluate.lower(final.params, hparams, final.eval_key).compile()
-    jax.block_until_ready(evaluate(final.params, hparams, final.eval_key))
-    eval_started = time.perf_counter()
-    jax.block_until_ready(evaluate(final.params, hparams, final.eval_key))
-    eval_s = time.perf_counter() - eval_started
+    # One evaluation as the chunk plays it, timed alone: the validation pool (with the test pool where the
+    # policy's draws couple them), and its share of the test pool played once per chunk.
+    apart = trainer.plays_test_apart(final.params, jax.tree.map(lambda x: x[0], hparams))
+    parts = (trainer.validation_return, trainer.test_return) if apart else (trainer.evaluate,)
+    per_part = []
+    for part in parts:
+        compiled_part = jax.jit(jax.vmap(part), compiler_options=options)
+        compiled_part = compiled_part.lower(final.params, hparams, final.eval_key).compile()
+        jax.block_until_ready(compiled_part(final.params, hparams, final.eval_key))
+        part_started = time.perf_counter()
+        jax.block_until_ready(compiled_part(final.params, hparams, final.eval_key))
+        per_part.append(time.perf_counter() - part_started)
+    eval_s = per_part[0] + sum(per_part[1:]) / num_evals
     return {
         "scenario": scenario,
         "method": method_name,
