@@ -190,9 +190,14 @@ class RunDirectory:
         return {**self.config, **extended.to_json(), "extended_from": history}
 
 
+# Options a config.json made before they existed lacks, and the value such a run was made with.
+ADDED_OPTIONS = {"test_curve": False}
+
+
 def _sweep_options(config: dict[str, Any]) -> dict[str, Any]:
-    """A config without where it ran and its budget history (neither is an option of the sweep)."""
-    return {k: v for k, v in config.items() if k not in (*GROUP_KEYS, "extended_from")}
+    """A config without where it ran and its budget history (neither is an option of the sweep), its
+    options added since filled in."""
+    return {k: v for k, v in {**ADDED_OPTIONS, **config}.items() if k not in (*GROUP_KEYS, "extended_from")}
 
 
 def apply_extension(directory: Path, new_config: dict[str, Any]) -> None:
