@@ -85,3 +85,15 @@ def test_a_policy_whose_draws_couple_the_episodes_plays_both_pools_together():
     assert not trainer.plays_test_apart(method.init(jax.random.PRNGKey(0)), HParams())
     with pytest.raises(ValueError, match="draw_rows"):
         trainer.validation_return(method.init(jax.random.PRNGKey(0)), HParams(), jnp.zeros(2, jnp.uint32))
+
+
+def test_a_run_made_before_test_curve_resumes_without_it_and_refuses_it(tmp_path):
+    from importjax.io.directory import RunDirectory
+    from importjax.sweeps.spec import SweepError, SweepSpec
+
+    spec = SweepSpec(env="bandit", env_options=TINY_ENV, methods=("rnn",))
+    made_before = {k: v for k, v in spec.to_json().items() if k != "test_curve"}
+    run = RunDirectory(tmp_path, made_before, "sweep", spec)
+    run.check_options(spec.to_json())
+    with pytest.raises(SweepError, match="differs in: test_curve"):
+        run.check_options({**spec.to_json(), "test_curve": True})

@@ -148,7 +148,10 @@ def test_every_record_carries_the_methods_diagnostics(run_dir, capsys):
     assert (run_dir / "curves-entropy.png").stat().st_size > 0
     with pytest.raises(SystemExit) as exit_info:
         main(["plot", str(run_dir), "--metric", "entropie"])
-    assert exit_info.value.code == 2 and "allowed: test_return, val_return" in capsys.readouterr().err
+    assert exit_info.value.code == 2 and "allowed: val_return, " in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:  # its test return is held at new best validations only
+        main(["plot", str(run_dir), "--metric", "test_return"])
+    assert exit_info.value.code == 2 and "without --test-curve" in capsys.readouterr().err
 
 
 def test_per_seed_curves_are_each_seeds_own_records(run_dir):
