@@ -187,10 +187,15 @@ def _is_name(name: Any) -> bool:
     return isinstance(name, str) and name not in ("", ".", "..") and "/" not in name
 
 
+# A reproduction's options that a config.json made before they existed lacks, at the value it ran with.
+REPRODUCTION_ADDED = {"test_curve": False}
+
+
 def _sweep_options(config: dict[str, Any]) -> dict[str, Any]:
     """A config without what it records of the run (where it ran, its budget history, its settings),
-    a spec field it lacks at its default (a run made before the field existed resumes)."""
-    absent = {k: v for k, v in SPEC_DEFAULTS.items() if k not in config} if "env" in config else {}
+    an option it lacks at its default (a run made before the option existed resumes)."""
+    defaults = SPEC_DEFAULTS if "env" in config else REPRODUCTION_ADDED
+    absent = {k: v for k, v in defaults.items() if k not in config}
     return {k: v for k, v in {**absent, **config}.items() if k not in RECORD_KEYS}
 
 

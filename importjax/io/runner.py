@@ -212,6 +212,7 @@ def sweep(
     eval_episodes: int = SPEC_DEFAULTS["eval_episodes"],
     evals_per_chunk: int = SPEC_DEFAULTS["evals_per_chunk"],
     algorithm: str | None = SPEC_DEFAULTS["algorithm"],
+    test_curve: bool = SPEC_DEFAULTS["test_curve"],
     first_seed: int = SPEC_DEFAULTS["first_seed"],
     method_grids: dict[str, dict[str, Sequence[float]]] | None = None,
     out: str | Path | None = None,
@@ -238,6 +239,7 @@ def sweep(
         eval_episodes=eval_episodes,
         evals_per_chunk=evals_per_chunk,
         algorithm=algorithm,
+        test_curve=test_curve,
         first_seed=first_seed,
         method_grids=method_grids or {},
     )

@@ -70,6 +70,7 @@ class Reproduction:
     eval_episodes: int | None = None  # None: the preset's
     eval_every: int | None = None  # None: the preset's
     grid: dict[str, list[float]] | None = None  # None: the budget's
+    test_curve: bool = False  # the test return at every evaluation (SweepSpec.test_curve)
 
     def __post_init__(self):
         if self.preset not in PRESETS:
@@ -101,7 +102,13 @@ class Reproduction:
                     f"{run.path / CONFIG_FILE}: inconsistent ({key}: {run.config.get(key)!r}); allowed: a "
                     "config.json importjax wrote"
                 )
-        return cls(**{key: run.config[key] for key in CONFIG_CHECKS})
+        added = {"test_curve": run.config.get("test_curve", False)}  # absent: made before it existed
+        if not isinstance(added["test_curve"], bool):
+            raise RunDirectoryError(
+                f"{run.path / CONFIG_FILE}: inconsistent (test_curve: {added['test_curve']!r}); allowed: a "
+                "config.json importjax wrote"
+            )
+        return cls(**{key: run.config[key] for key in CONFIG_CHECKS}, **added)
 
     def config(self) -> dict:
         """Its config.json: what was given, where it runs, and its settings' directories in table order."""
@@ -124,7 +131,7 @@ def reproduce(
     preset, config = reproduction.table, reproduction.config()
     specs = {
         s.name: preset.spec(s, reproduction.budget, reproduction.seeds, reproduction.eval_episodes,
-                            reproduction.eval_every, reproduction.grid)
+                            reproduction.eval_every, reproduction.grid, reproduction.test_curve)
         for s in preset.settings
     }  # fmt: skip
     out = check_resumable(out, config).path if resume else check_new(out)
