@@ -65,7 +65,7 @@ def test_thompson_sampling_draws_a_new_task_sample_at_every_step():
     keys = np.asarray(jax.random.key_data(trajectory.act_keys)).reshape(10, -1)
     assert len({tuple(k) for k in keys}) == 10  # a fresh key at every step
     encoded = policy.encode(trajectory.obs[0])
-    memory_input = policy.memory_input(encoded, trajectory.prev_actions[0])
+    memory_input = policy.memory_input(encoded, trajectory.prev_actions[0], trajectory.prev_rewards()[0])
     carry = policy.memory_step(policy.initial_carry(4), memory_input)
     first, second = (
         policy.readout(carry, encoded, trajectory.tasks[0], policy.draw(key, 4)).policy_outputs
@@ -167,7 +167,7 @@ def test_rollout_draws_before_its_loop_the_randoms_each_step_draws_from_its_own_
         return Policy(
             initial_carry=lambda n: jnp.zeros((n, width)),
             readout=readout,
-            memory_input=lambda obs, prev_action: jnp.tanh(obs.mean(-1, keepdims=True)),
+            memory_input=lambda obs, prev_action, prev_reward: jnp.tanh(obs.mean(-1, keepdims=True)),
             memory_step=lambda carry, memory_input: 0.5 * carry + memory_input,
         )
 

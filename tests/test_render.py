@@ -33,7 +33,7 @@ class RandomPolicy:
     def first_action(self):
         return jnp.zeros_like(self.space.sample(jax.random.PRNGKey(0)))
 
-    def act(self, key, carry, obs, prev_action):
+    def act(self, key, carry, obs, prev_action, prev_reward):
         return self.space.sample(key), carry + 1
 
 
@@ -46,7 +46,7 @@ class ToGoal2:
     def first_action(self):
         return jnp.zeros((), jnp.int32)
 
-    def act(self, key, carry, obs, prev_action):
+    def act(self, key, carry, obs, prev_action, prev_reward):
         action = jnp.where(carry == 10, envs_jax.maze2d.TURN_RIGHT, envs_jax.maze2d.FORWARD)
         return action.astype(jnp.int32), carry + 1
 

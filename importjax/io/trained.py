@@ -22,7 +22,8 @@ class TrainedPolicy:
     """A trained test-time policy acting in one environment at a time: pure, jittable, vmappable.
 
     In a gymnax loop: `carry, prev = policy.initial_carry(), policy.first_action()`, then per step
-    `action, carry = policy.act(key, carry, obs, prev)`, `prev = action`; the memory starts at an
+    `action, carry = policy.act(key, carry, obs, prev, prev_reward=r)`, `prev, r = action, reward` (r = 0
+    at an episode's first step; only VariBAD's memory reads it); the memory starts at an
     episode's start and is never reset by a task change. `act` draws its action as a training rollout
     does (the policy's own randoms from one half of `key`, the action's noise from the other).
     """
@@ -53,12 +54,17 @@ class TrainedPolicy:
         obs: jax.Array,
         prev_action: jax.Array,
         task: jax.Array | None = None,
+        prev_reward: jax.Array | float = 0.0,
     ) -> tuple[jax.Array, Any]:
-        """(the action the env takes, the memory after this step); `task` only for the informed oracle."""
+        """(the action the env takes, the memory after this step); `task` only for the informed oracle,
+        `prev_reward` r_{t−1} (0 at an episode's first step)."""
         key_act, key_sample = jax.random.split(key)
         task = jnp.zeros(self.task_dim) if task is None else task
-        batched = jax.tree.map(lambda leaf: jnp.asarray(leaf)[None], (carry, obs, prev_action, task))
-        carry, out = self.behaviour.act(*batched, self.behaviour.draw(key_act, 1))
+        batched = jax.tree.map(
+            lambda leaf: jnp.asarray(leaf)[None], (carry, obs, prev_action, task, jnp.float32(prev_reward))
+        )
+        *batched, prev_reward = batched
+        carry, out = self.behaviour.act(*batched, self.behaviour.draw(key_act, 1), prev_reward)
         action = self.head.sample_from_noise(self.head.noise(key_sample, (1,)), out.policy_outputs)[0]
         return self.head.env_action(action), jax.tree.map(lambda leaf: leaf[0], carry)
 

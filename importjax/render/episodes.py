@@ -17,7 +17,7 @@ class TrainedPolicy(Protocol):
     def first_action(self) -> jax.Array: ...
 
     def act(
-        self, key: jax.Array, carry: Any, obs: jax.Array, prev_action: jax.Array
+        self, key: jax.Array, carry: Any, obs: jax.Array, prev_action: jax.Array, prev_reward: jax.Array
     ) -> tuple[jax.Array, Any]: ...
 
 
@@ -58,11 +58,11 @@ def collect(
         obs, state = env.reset_env(reset_key, env_params)
 
         def step(carry, key):
-            state, obs, memory, prev_action, alive = carry
+            state, obs, memory, prev_action, prev_reward, alive = carry
             act_key, env_key = jax.random.split(key)
             # Only the informed oracle reads the true task (`reads_task`); every other policy must not.
             task = {"task": env.task(state)} if getattr(policy, "reads_task", False) else {}
-            action, memory = policy.act(act_key, memory, obs, prev_action, **task)
+            action, memory = policy.act(act_key, memory, obs, prev_action, prev_reward=prev_reward, **task)
             # A copy of s_t's containers: brax's step updates its input state's metrics dict in place.
             recorded = jax.tree.map(lambda leaf: leaf, state)
             next_obs, next_state, reward, done, _ = env.step_env(env_key, state, action, env_params)
@@ -74,11 +74,13 @@ def collect(
                 keep(next_obs, obs),
                 memory,
                 action,
+                jnp.where(alive, reward, 0.0),
                 alive & ~done,
             )
             return carry, record
 
-        start = (state, obs, policy.initial_carry(), policy.first_action(), jnp.asarray(True))
+        first = (policy.first_action(), jnp.zeros((), jnp.float32))
+        start = (state, obs, policy.initial_carry(), *first, jnp.asarray(True))
         _, record = jax.lax.scan(step, start, jax.random.split(step_key, steps))
         return Episodes(*record)
 

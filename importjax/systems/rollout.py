@@ -31,7 +31,7 @@ def _raw(obs: jax.Array) -> jax.Array:
     return obs
 
 
-def _no_memory_input(encoded: Any, prev_action: jax.Array) -> tuple:
+def _no_memory_input(encoded: Any, prev_action: jax.Array, prev_reward: jax.Array) -> tuple:
     return ()
 
 
@@ -51,7 +51,8 @@ class Policy(NamedTuple):
     trajectory in a few large products and steps only the recurrence through time.
     - `initial_carry(n)`: the memory at the start of n episodes (zeros: never reset by a task change);
     - `encode(obs)`: what the other parts read of s_t (e.g. each group's state block);
-    - `memory_input(encoded, prev_action)`: the recurrence's input at a step;
+    - `memory_input(encoded, prev_action, prev_reward)`: the recurrence's input at a step (r_{t−1} is 0 at
+      an episode's first step; only VariBAD's encoder reads it);
     - `memory_step(carry, memory_input)`: the memory after the step's input (z_t);
     - `readout(carry, encoded, task, randoms)`: the step's StepOutput from that memory;
     - `draw(key, n)`: the randoms `readout` uses at a step of n episodes (by default the key itself), which
@@ -61,14 +62,23 @@ class Policy(NamedTuple):
     initial_carry: Callable[[int], Any]
     readout: Callable[[Any, Any, jax.Array, jax.Array], StepOutput]
     encode: Callable[[jax.Array], Any] = _raw
-    memory_input: Callable[[Any, jax.Array], Any] = _no_memory_input
+    memory_input: Callable[[Any, jax.Array, jax.Array], Any] = _no_memory_input
     memory_step: Callable[[Any, Any], Any] = _no_memory_step
     draw: Callable[[jax.Array, int], Any] = _the_key
 
-    def act(self, carry: Any, obs: jax.Array, prev_action: jax.Array, task: jax.Array, randoms: Any):
+    def act(
+        self,
+        carry: Any,
+        obs: jax.Array,
+        prev_action: jax.Array,
+        task: jax.Array,
+        randoms: Any,
+        prev_reward: jax.Array | None = None,
+    ):
         """One step for N environments, given the step's `draw`: (new carry, StepOutput)."""
         encoded = self.encode(obs)
-        carry = self.memory_step(carry, self.memory_input(encoded, prev_action))
+        prev_reward = jnp.zeros(obs.shape[:1]) if prev_reward is None else prev_reward
+        carry = self.memory_step(carry, self.memory_input(encoded, prev_action, prev_reward))
         return carry, self.readout(carry, encoded, task, randoms)
 
 
@@ -95,6 +105,10 @@ class Trajectory(NamedTuple):
     def episode_returns(self) -> jax.Array:
         """Undiscounted return of each episode, (N,)."""
         return self.rewards.sum(0)
+
+    def prev_rewards(self) -> jax.Array:
+        """r_{t−1} at each step, (T, N): 0 at an episode's first step."""
+        return jnp.concatenate([jnp.zeros_like(self.rewards[:1]), self.rewards[:-1]])
 
     def env_steps(self) -> jax.Array:
         return self.alive.sum().astype(jnp.int32)
@@ -166,10 +180,10 @@ def rollout_together(
         keys = tuple(jax.random.fold_in(key, i) for i in range(len(behaviours)))
         return keys, tuple(policy.draw(k, n) for (policy, n), k in zip(behaviours, keys, strict=True))
 
-    def act(carries, obs, prev_action, task, draws):
+    def act(carries, obs, prev_action, prev_reward, task, draws):
         """Every policy on its own rows with its own draw; the new carries and one StepOutput per policy."""
         results = [
-            policy.act(carry, obs[a:b], prev_action[a:b], task[a:b], draw)
+            policy.act(carry, obs[a:b], prev_action[a:b], task[a:b], draw, prev_reward[a:b])
             for (policy, _), carry, (a, b), draw in zip(behaviours, carries, rows, draws, strict=True)
         ]
         return tuple(carry for carry, _ in results), tuple(out for _, out in results)
@@ -181,10 +195,10 @@ def rollout_together(
         return policy_randoms(key_act), head.noise(key_sample, (num_envs,)), env_randoms
 
     def step(loop, randoms):
-        env_state, obs, prev_action, carries, alive = loop
+        env_state, obs, prev_action, prev_reward, carries, alive = loop
         draws, action_noise, env_randoms = randoms
         task = jax.vmap(env.task)(env_state)
-        carries, outs = act(carries, obs, prev_action, task, draws)
+        carries, outs = act(carries, obs, prev_action, prev_reward, task, draws)
         # A sampled action carries no gradient: the loss is a score-function (REINFORCE/A2C) estimate, and
         # a Gaussian's reparameterised sample would otherwise leak a pathwise gradient into it.
         outputs = jnp.concatenate([out.policy_outputs for out in outs])
@@ -193,21 +207,23 @@ def rollout_together(
             env_randoms, env_state, head.env_action(action), env_params
         )
         record = (obs, prev_action, action, reward * alive, alive, terminated & alive, task, outs)
-        return (env_state, next_obs, action, carries, alive & ~terminated), record
+        return (env_state, next_obs, action, reward * alive, carries, alive & ~terminated), record
 
     carries = tuple(policy.initial_carry(n) for policy, n in behaviours)
-    init = (env_state, obs, head.first_action(num_envs), carries, jnp.ones((num_envs,), bool))
+    first = (head.first_action(num_envs), jnp.zeros((num_envs,)))
+    init = (env_state, obs, *first, carries, jnp.ones((num_envs,), bool))
     # Every step's keys and randoms are drawn before the loop, in a few hashes of T steps' each: on the
     # CPU each threefry call inside the loop body is a loop of its own, costly at the paper's small
     # batches. They are the numbers each step would draw from its own key, bit for bit.
     (act_keys, draws), action_noise, env_randoms = jax.vmap(step_randoms)(
         jax.random.split(key_steps, num_steps)
     )
-    (env_state, obs, prev_action, carries, alive), records = jax.lax.scan(
+    (env_state, obs, prev_action, prev_reward, carries, alive), records = jax.lax.scan(
         step, init, (draws, action_noise, env_randoms)
     )
     *per_env, outs = records
-    _, finals = act(carries, obs, prev_action, jax.vmap(env.task)(env_state), policy_randoms(key_final)[1])
+    final_task = jax.vmap(env.task)(env_state)
+    _, finals = act(carries, obs, prev_action, prev_reward, final_task, policy_randoms(key_final)[1])
     trajectories = []
     for i, (out, final, (a, b)) in enumerate(zip(outs, finals, rows, strict=True)):
         obs_t, prev_t, actions, rewards, alive_t, terminated, tasks = (x[:, a:b] for x in per_env)
@@ -239,7 +255,7 @@ def replay(policy: Policy, trajectory: Trajectory) -> Trajectory:
     rounding aside); the per-step work it differentiates is the recurrence alone.
     """
     encoded = policy.encode(trajectory.obs)
-    inputs = policy.memory_input(encoded, trajectory.prev_actions)
+    inputs = policy.memory_input(encoded, trajectory.prev_actions, trajectory.prev_rewards())
 
     def step(carry, memory_input):
         carry = policy.memory_step(carry, memory_input)

@@ -190,7 +190,7 @@ class Method:
         """The GRU memory of π_H (and of TS's sampling behaviour): Policy's carry, input and step."""
         networks = self.networks
 
-        def memory_input(encoded, prev_action):
+        def memory_input(encoded, prev_action, prev_reward):
             return networks.history_input(params, prev_action, encoded["history_encoder"])
 
         def memory_step(hidden, memory_input):

@@ -32,7 +32,7 @@ class UCB(Method):
             # Every pull and its reward so far (−1: none yet), and the number of steps taken.
             return jnp.zeros((n, horizon), jnp.int32) - 1, jnp.zeros((n, horizon)), jnp.zeros((n,), jnp.int32)
 
-        def memory_input(obs, prev_action):
+        def memory_input(obs, prev_action, prev_reward):
             return prev_action, obs[..., 0]  # the previous pull and the reward it earned
 
         def memory_step(carry, memory_input):
