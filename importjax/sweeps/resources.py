@@ -56,7 +56,8 @@ def chunk_bytes(run: GroupRun) -> int:
     problem, shape = trainer.method.problem, trainer.method.shape
     update = problem.num_steps * shape.episodes_per_update
     evaluation = 2 * trainer.eval_episodes
-    per_run = ACTIVATION_FACTOR * FLOAT_BYTES * (update + evaluation) * step_width(run) + 2 * state_bytes(run)
+    floats = (update + evaluation) * step_width(run) + update * trainer.method.loss_floats_per_step
+    per_run = ACTIVATION_FACTOR * FLOAT_BYTES * floats + 2 * state_bytes(run)
     return run.num_runs * per_run
 
 

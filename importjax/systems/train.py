@@ -20,13 +20,6 @@ from importjax.systems.config import HParams
 from importjax.systems.methods.base import Method
 from importjax.systems.rollout import evaluation_rollout
 
-GRADIENT_CLIP = 40.0
-
-
-def make_optimizer(lr: jax.Array) -> optax.GradientTransformation:
-    """Global-norm clipping at 40, then Adam(η); η may be a traced (vmapped) leaf."""
-    return optax.chain(optax.clip_by_global_norm(GRADIENT_CLIP), optax.adam(lr))
-
 
 @struct.dataclass
 class RunState:
@@ -68,7 +61,7 @@ class Trainer:
         params = self.method.init(key_params)
         return RunState(
             params=params,
-            opt_state=make_optimizer(hparams.lr).init(params),
+            opt_state=self.method.optimizer(hparams).init(params),
             key=key_run,
             eval_key=key_eval,
             env_step_budget=jnp.asarray(self.total_env_steps, jnp.int32),
@@ -106,7 +99,7 @@ class Trainer:
             return sum(terms.values()), (terms, info)
 
         (loss, (terms, info)), grads = jax.value_and_grad(total_loss, has_aux=True)(state.params)
-        updates, opt_state = make_optimizer(hparams.lr).update(grads, state.opt_state, state.params)
+        updates, opt_state = self.method.optimizer(hparams).update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
         active = (state.env_steps < state.env_step_budget) & ~state.diverged
         grad_norm = optax.tree.norm(grads)

@@ -9,6 +9,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import optax
 
 from importjax.networks.modules import Networks, Params
 from importjax.systems.config import HParams, Shape
@@ -17,6 +18,12 @@ from importjax.systems.problems import Problem
 from importjax.systems.rollout import Policy, StepOutput, Trajectory, replay, rollout_together
 
 LossTerms = dict[str, jax.Array]
+GRADIENT_CLIP = 40.0
+
+
+def make_optimizer(lr: jax.Array) -> optax.GradientTransformation:
+    """Global-norm clipping at 40, then Adam(η); η may be a traced (vmapped) leaf."""
+    return optax.chain(optax.clip_by_global_norm(GRADIENT_CLIP), optax.adam(lr))
 
 
 class LossInfo(NamedTuple):
@@ -93,8 +100,18 @@ class Method:
         """Size of the latent the policy head reads (z_t unless the method embeds it)."""
         return self.shape.hidden_size
 
+    @property
+    def loss_floats_per_step(self) -> int:
+        """Floats the method's own loss holds per env step of an update beyond its rollout's (the memory
+        estimate's `sweeps.resources.chunk_bytes`)."""
+        return 0
+
     def init(self, key: jax.Array) -> Params:
         return self.networks.init(key, self.groups, self.latent_size, self.param_groups)
+
+    def optimizer(self, hparams: HParams) -> optax.GradientTransformation:
+        """The optimizer of every trained group: `make_optimizer(η)`."""
+        return make_optimizer(hparams.lr)
 
     def with_env_params(self, env_params: Any) -> Method:
         """This method with other env params (e.g. traced ones): settings that differ only in values
