@@ -33,7 +33,7 @@ def test_evaluation_scores_validation_then_test_episodes(monkeypatch):
     assert (float(val), float(test)) == (VAL, TEST)
 
 
-@pytest.mark.parametrize("name", ["import", "import-b0", "rnn", "ti", "ts"])
+@pytest.mark.parametrize("name", ["import", "import-b0", "rnn", "ti", "ts", "varibad"])
 def test_test_time_policies_do_not_read_the_task(name):
     problem = make_problem("bandit", {"num_arms": 3, "max_steps_in_episode": 10})
     method = METHODS[name](problem, Shape(hidden_size=8, task_embedding_size=4, episodes_per_update=4))

@@ -23,6 +23,8 @@ class HParams:
     ucb_c: float = 1.0
     window: float = 25.0
     reward_scale: float = 1.0  # rewards × this in the loss only (returns, critic); evaluation is unscaled
+    kl_weight: float = 1.0  # VariBAD: the KL terms' weight in its ELBO
+    vae_lr: float = 1e-3  # VariBAD: Adam's η for its encoder and reward decoder (its own optimizer)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,6 +42,7 @@ class Shape:
     # A Gaussian head's log-std at initialisation: how widely a continuous-action policy explores at
     # first. It sets parameters, not array sizes, but is one value per program like the sizes.
     init_log_std: float = 0.0
+    latent_dim: int = 5  # VariBAD: the dimension of its latent m (the policy reads its mean and log-variance)
 
     def split_episodes(self) -> tuple[int, int]:
         """(history episodes, informed episodes) of an update: (1 − λ)·M and λ·M."""
@@ -63,12 +66,21 @@ GRID_DOMAINS: dict[str, Domain] = {
     "informed_fraction": real(0.0, 1.0, low_open=True, high_open=True),
     "return_steps": integer(0, 100_000),  # 0: Monte-Carlo
     "init_log_std": real(-10.0, 10.0),
+    "kl_weight": real(0.0),
+    "vae_lr": real(0.0, low_open=True),
+    "latent_dim": integer(1, 4096),
 }
 
 VALUE_KEYS = tuple(f.name for f in dataclasses.fields(HParams))
 SHAPE_KEYS = tuple(f.name for f in dataclasses.fields(Shape))
 GRID_KEYS = VALUE_KEYS + SHAPE_KEYS
-INTEGER_SHAPE_KEYS = ("hidden_size", "task_embedding_size", "episodes_per_update", "return_steps")
+INTEGER_SHAPE_KEYS = (
+    "hidden_size",
+    "task_embedding_size",
+    "episodes_per_update",
+    "return_steps",
+    "latent_dim",
+)
 # Keys a configuration shows (in summary.json and curves.npz) only when the grid names them.
 OPTIONAL_KEYS = ("return_steps", "reward_scale", "init_log_std")
 # Keys that act only through the critic: REINFORCE (no critic) neither crosses nor shows them.

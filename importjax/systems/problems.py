@@ -21,10 +21,11 @@ class FamilyDefaults:
     algorithm: str  # a2c, or reinforce (no critic: the mazes)
     hidden_size: int  # hs
     task_embedding_size: int  # hs_μ
+    reward_kind: str = "Normal"  # VariBAD's reward decoder: Bernoulli where rewards are 0 or 1, else Normal
 
 
 FAMILY_DEFAULTS = {
-    "bandit": FamilyDefaults("Beta", "a2c", 32, 32),
+    "bandit": FamilyDefaults("Beta", "a2c", 32, 32, "Bernoulli"),
     "cartpole": FamilyDefaults("Normal", "a2c", 16, 16),
     "cartpole-task": FamilyDefaults("Categorical", "a2c", 16, 16),
     "acrobot": FamilyDefaults("Normal", "a2c", 64, 64),
