@@ -27,13 +27,13 @@ from importjax.systems.rollout import Policy
 class TrainedPolicy:
     """A trained test-time policy acting in one environment at a time: pure, jittable, vmappable.
 
-    In a gymnax loop: `carry, prev, done = policy.initial_carry(), policy.first_action(), False`, then
-    per step `action, carry = policy.act(key, carry, obs, prev, done=done)`, `prev = action` and, from
-    `env.step`, `done = terminated | truncated`: gymnax's step resets the env at an episode's end, and
-    `done` resets the memory and the previous action with it (a loop that forgets it carries memory
-    into the next episode). The memory is never reset by a task change. `act` draws its action as a
-    training rollout does (the policy's own randoms from one half of `key`, the action's noise from
-    the other).
+    In a gymnax loop: `carry, prev, r, done = policy.initial_carry(), policy.first_action(), 0.0, False`,
+    then per step `action, carry = policy.act(key, carry, obs, prev, prev_reward=r, done=done)`,
+    `prev, r = action, reward` and, from `env.step`, `done = terminated | truncated`: gymnax's step
+    resets the env at an episode's end, and `done` resets the memory, the previous action and reward
+    with it (a loop that forgets it carries memory into the next episode). Only VariBAD's memory reads
+    r_{t−1}. The memory is never reset by a task change. `act` draws its action as a training rollout
+    does (the policy's own randoms from one half of `key`, the action's noise from the other).
     """
 
     method: str
@@ -63,17 +63,22 @@ class TrainedPolicy:
         prev_action: jax.Array,
         task: jax.Array | None = None,
         done: jax.Array | bool = False,
+        prev_reward: jax.Array | float = 0.0,
     ) -> tuple[jax.Array, Any]:
         """(the action the env takes, the memory after this step); `task` only for the informed oracle;
-        `done`: `obs` starts a new episode (the last step ended one), so `carry` and `prev_action` are
-        an episode's first."""
+        `done`: `obs` starts a new episode (the last step ended one), so `carry`, `prev_action` and
+        `prev_reward` are an episode's first; `prev_reward` r_{t−1} (0 at an episode's first step)."""
         key_act, key_sample = jax.random.split(key)
         done = jnp.asarray(done, bool)
         carry = jax.tree.map(lambda first, c: jnp.where(done, first, c), self.initial_carry(), carry)
         prev_action = jnp.where(done, self.first_action(), prev_action)
+        prev_reward = jnp.where(done, 0.0, jnp.asarray(prev_reward, jnp.float32))
         task = jnp.zeros(self.task_dim) if task is None else task
-        batched = jax.tree.map(lambda leaf: jnp.asarray(leaf)[None], (carry, obs, prev_action, task))
-        carry, out = self.behaviour.act(*batched, self.behaviour.draw(key_act, 1))
+        batched = jax.tree.map(
+            lambda leaf: jnp.asarray(leaf)[None], (carry, obs, prev_action, task, prev_reward)
+        )
+        *batched, prev_reward = batched
+        carry, out = self.behaviour.act(*batched, self.behaviour.draw(key_act, 1), prev_reward)
         action = self.head.sample_from_noise(self.head.noise(key_sample, (1,)), out.policy_outputs)[0]
         return self.head.env_action(action), jax.tree.map(lambda leaf: leaf[0], carry)
 
