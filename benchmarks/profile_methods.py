@@ -1,6 +1,6 @@
 """Where each method's time goes at a paper table's shape: its compiled parts, each timed alone.
 
-    python benchmarks/profile_methods.py [--setting 1] [--methods ts rnn ti] [--repeats 3]
+    python -m benchmarks.profile_methods [--setting 1] [--methods ts rnn ti] [--repeats 3]
 runs one setting of Table 1 as `importjax reproduce table1` would (the quick grid: M = 4, one
 configuration, 3 seeds vmapped) and prints one JSON line per method: the best-of-`--repeats` seconds of
 each part, compiled alone and vmapped over the group's runs — `updates` (the `eval_every` updates of one
