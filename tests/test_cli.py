@@ -130,6 +130,25 @@ def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path):
         assert (full / name).read_bytes() == (stopped / name).read_bytes()
 
 
+def same_results(a, b, name: str) -> bool:
+    """Whether two run directories hold the same `name`; summary.json but for the chunk count of the
+    checkpoint it was read from, curves.npz but for the evaluations whose test pool was not played
+    (an extended run's chunks are not a fresh run's)."""
+    if name == "curves.npz":  # the test pool is played once per chunk: where depends on the chunks
+        first, second = (read_curves(d / name) for d in (a, b))
+        return all(
+            np.array_equal(x.val_return, y.val_return)
+            and np.array_equal(x.valid, y.valid)
+            and np.array_equal(x.env_steps, y.env_steps)
+            and np.array_equal(x.selection().test_at_best_val, y.selection().test_at_best_val)
+            for x, y in zip(first.values(), second.values(), strict=True)
+        )
+    if name != "summary.json":
+        return (a / name).read_bytes() == (b / name).read_bytes()
+    first, second = (json.loads((d / name).read_text()) for d in (a, b))
+    return {**first, "checkpoint": None} == {**second, "checkpoint": None}
+
+
 def test_a_larger_budget_continues_a_finished_run_as_a_run_made_with_it(tmp_path, capsys, monkeypatch):
     direct, extended = tmp_path / "direct", tmp_path / "extended"
     run_cli("--total-env-steps", "2000", "--out", str(direct))
@@ -155,11 +174,11 @@ def test_a_larger_budget_continues_a_finished_run_as_a_run_made_with_it(tmp_path
     monkeypatch.delenv("IMPORTJAX_STALL_SECONDS")
     main(["resume", str(extended), "--quiet", "--total-env-steps", "2000"])
     assert "note" not in capsys.readouterr().err  # the old budget ended at an evaluation
-    for name in ("summary.json", "curves.npz", "table.md"):
-        assert (direct / name).read_bytes() == (extended / name).read_bytes()
+    for name in ("summary.json", "curves.npz", "table.md", "policies.npz"):
+        assert same_results(direct, extended, name), name
     run_cli("--total-env-steps", "2000", "--out", str(extended), "--resume")  # the sweep's own options
-    for name in ("summary.json", "curves.npz", "table.md"):
-        assert (direct / name).read_bytes() == (extended / name).read_bytes()
+    for name in ("summary.json", "curves.npz", "table.md", "policies.npz"):
+        assert same_results(direct, extended, name), name
     assert (extended / "budget-600" / "summary.json").read_text() == before
     config = json.loads((extended / "config.json").read_text())
     assert config["total_env_steps"] == 2000 and config["extended_from"] == [600]

@@ -192,7 +192,7 @@ RUN_OPTIONS = [
     (["rollout", "--config", "best"], "config: got 'best'"),
     (["rollout", "--episodes", "0"], "episodes: got 0, allowed: an integer >= 1"),
     (["rollout", "--split", "training"], "split: got 'training', allowed: train, val, test"),
-    (["plot", "--metric", "reward"], "--metric: got 'reward', allowed: test_return"),
+    (["plot", "--metric", "reward"], "--metric: got 'reward', allowed: val_return"),
 ]
 
 

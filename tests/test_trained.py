@@ -311,7 +311,7 @@ def test_the_selected_policies_load_from_policies_npz_without_checkpoints(run_di
             assert run.evaluate(method, seed) == recorded.evaluate(method, seed)
     policy = run.policy("import", seed=1, config=0)  # the selected configuration by its index
     assert policy.config == recorded.policy("import", seed=1).config
-    with pytest.raises(importjax.SweepError, match="^seed: got 2, allowed: 0..1$"):
+    with pytest.raises(importjax.SweepError, match=r"^seed: got 2, allowed: an integer in \[0, 1\]$"):
         run.policy("import", seed=2)
     (shipped / "policies.npz").write_bytes(b"not an npz")
     with pytest.raises(importjax.SweepError, match="policies.npz: unreadable for import seed 0"):

@@ -234,7 +234,7 @@ def test_the_informed_diagnostic_draws_no_key_the_tested_policy_draws(monkeypatc
 
     rollouts = []
 
-    def recorded(env, env_params, policy, key, num_envs, num_steps):  # the keys only, no episodes
+    def recorded(env, env_params, policy, key, num_envs, num_steps, rows=None):  # the keys only
         rollouts.append(drawn(key, num_envs, num_steps))
         return SimpleNamespace(episode_returns=lambda: jnp.zeros(num_envs))
 

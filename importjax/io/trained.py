@@ -184,7 +184,7 @@ class Run:
         if not chosen:
             return None
         if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < self.spec.seeds:
-            raise SweepError(f"seed: got {seed!r}, allowed: 0..{self.spec.seeds - 1}")
+            raise SweepError(f"seed: got {seed!r}, allowed: an integer in [0, {self.spec.seeds - 1}]")
         run = next(r for r in self._planned.runs[method] if selected in r.group.config_indices)
         like = jax.eval_shape(run.trainer.method.init, jax.random.PRNGKey(0))
         params = read_params(file, method, seed, like)
